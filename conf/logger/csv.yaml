@@ -1,0 +1,3 @@
+# dashboard backend: csv
+defaults: [logger_schema, _self_]
+backend: csv

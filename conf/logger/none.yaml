@@ -1,0 +1,3 @@
+# dashboard backend: none
+defaults: [logger_schema, _self_]
+backend: none

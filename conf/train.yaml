@@ -1,0 +1,31 @@
+# The training app: python launch/train.py [group=option ...] [key=value ...]
+defaults:
+  - train_schema
+  - robot: quadruped
+  - behavior@behaviors.walk: walk
+  - behavior@behaviors.wiggle: wiggle
+  - behavior@behaviors.bob: bob
+  - curriculum: walk_wiggle_bob
+  - network: mlp
+  - sac: default
+  - plateau: default
+  - logger: wandb
+  - profile: demo
+  - _self_
+
+seed: 0
+runs_root: runs
+device: cpu
+
+hydra:
+  run:
+    # deterministic, so rerunning the same command resumes the same run
+    dir: ${runs_root}/${robot.name}/${curriculum.name}/${profile.name}/seed_${seed}
+  sweep:
+    dir: ${runs_root}/multirun/${robot.name}-${curriculum.name}-${profile.name}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [robot, curriculum, profile, logger, hydra/launcher, runs_root]

@@ -1,0 +1,22 @@
+"""The training app: `python launch/train.py [robot=hexapod] [curriculum=walk_only] [-m seed=0-9]`."""
+
+import sys
+
+import hydra
+from omegaconf import DictConfig
+
+from selfexp.config import register_configs
+from selfexp.sweeps import expand_ranges
+from selfexp.training.app import train
+
+register_configs()
+
+
+@hydra.main(config_path="../conf", config_name="train", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    train(cfg)
+
+
+if __name__ == "__main__":
+    sys.argv = expand_ranges(sys.argv)
+    main()

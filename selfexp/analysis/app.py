@@ -1,0 +1,353 @@
+"""The analysis app: runs in, tables, statistics, figures, report and dashboard logs out.
+
+Every result is computed and every figure rendered before the first output file is written, so a bad
+input stops the job with one clear message and never leaves half a set of outputs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import yaml
+
+from selfexp import dashboard
+from selfexp.analysis import figures as F
+from selfexp.analysis.config import AnalysisConfig, validate
+from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover
+from selfexp.analysis.pipeline import (
+    ALL_LAYERS,
+    Structure,
+    checkpoint_rows,
+    compute_structure,
+    display_orders,
+    labels_for_tau,
+    transition_rows,
+)
+from selfexp.analysis.report import FigureEntry, build_report, html_table
+from selfexp.analysis.summary import delta_statistics, tau_summary_rows
+from selfexp.analysis.tables import csv_bytes, jsonable
+from selfexp.analysis.timing import StageTimer
+from selfexp.io import atomic_write_bytes, atomic_write_json
+
+STATS_FILE = "stats.json"
+CHECKPOINT_TABLE = "checkpoints.csv"
+TRANSITION_TABLE = "transitions.csv"
+TAU_TABLE = "tau_summary.csv"
+REPORT_FILE = "report.html"
+FIGURES_DIR = "figures"
+STATS_SCHEMA = "selfexp-analysis/1"
+
+CAPTIONS = {
+    "fig2_alluvial": "Matched neuron families between successive policies, grouped by source and target subnetwork; "
+    "purple = self, band width = number of families, opacity = mean persistence (paper Fig. 2).",
+    "fig3_coactivation": "Reordered |co-activation| of one checkpoint per condition with block boundaries (white = "
+    "self), over per-neuron persistence in the same order (paper Fig. 3).",
+    "fig4_cycles": "Mean persistence (top) and subnetwork sizes (bottom) across cycles: median and IQR over runs and "
+    "behaviours per cycle, dashed = mean over post-stabilisation cycles (paper Fig. 4).",
+    "fig5_change": "Mean percent change 100(1 - p) per subnetwork and source cycle at behaviour switches, per layer "
+    "and across layers (paper Fig. 5).",
+    "overlay": "Pixel average of every post-stabilisation checkpoint's own reordered |R| (paper S5 overlay; each "
+    "checkpoint is ordered by its own blocks, as in the authors' notebook).",
+    "s1_tau_sizes": "Self and task subnetwork sizes against tau, mean and IQR over post-stabilisation checkpoints "
+    "(paper S1).",
+    "s2_tau_delta": "Mean separation Δ = C_task - C_self against tau with a 95% normal band (paper S2).",
+}
+
+
+@dataclass
+class AnalysisResult:
+    """What one analysis job produced: its folder, the statistics and the time per stage."""
+
+    output_dir: Path
+    stats: dict
+    files: list[Path] = field(default_factory=list)
+    timing: dict[str, float] = field(default_factory=dict)
+
+
+def scopes_of(structure: Structure) -> list[str]:
+    """Per-layer scopes, plus the across-layer scope when more than one layer is analysed."""
+    return list(structure.layer_names) + ([ALL_LAYERS] if len(structure.layers) > 1 else [])
+
+
+def run_info_rows(runs: list[RunInfo], structure: Structure) -> list[dict]:
+    """One row per analysed run: where it is, what it trained, how much of it the analysis used."""
+    rows = []
+    for r_i, run in enumerate(runs):
+        ids = {c for c, rec in enumerate(structure.checkpoints) if rec.run == r_i}
+        rows.append(
+            {
+                "run": run.label,
+                "condition": run.condition,
+                "robot": run.robot,
+                "curriculum": run.curriculum,
+                "seed": run.manifest.get("seed"),
+                "checkpoints": len(run.checkpoints),
+                "transitions": sum(1 for s, _ in structure.transitions if s in ids),
+                "path": str(run.path),
+            }
+        )
+    return rows
+
+
+def _stats_rows(stats: dict) -> list[dict]:
+    rows = []
+    for cond, scopes in stats["conditions"].items():
+        for scope, s in scopes.items():
+            rows.append(
+                {
+                    "condition": cond,
+                    "layer": scope,
+                    "n": s["n"],
+                    "C_self": s["change_self_mean"],
+                    "C_task": s["change_task_mean"],
+                    "mean Δ": s["mean"],
+                    "sd": s["sd"],
+                    "SE": s["se"],
+                    "z": s["z"],
+                    "log10 p": s["log10_p"],
+                    f"z vs {s['benchmark']:g}": s["z_benchmark"],
+                    f"log10 p vs {s['benchmark']:g}": s["log10_p_benchmark"],
+                    f"LB {100 * s['confidence']:g}% (1-sided)": s["lower_bound_one_sided"],
+                    "bootstrap low": s["bootstrap"]["low"],
+                    "bootstrap high": s["bootstrap"]["high"],
+                    "frac Δ>0": s["frac_positive"],
+                }
+            )
+    return rows
+
+
+def _welch_rows(stats: dict) -> list[dict]:
+    rows = []
+    for scope, tests in stats["continual_vs_control"].items():
+        for unit, w in tests.items():
+            rows.append(
+                {
+                    "layer": scope,
+                    "unit": unit,
+                    "n continual": w["n_a"],
+                    "n control": w["n_b"],
+                    "diff": w["diff"],
+                    "t": w["t"],
+                    "df": w["df"],
+                    "log10 p": w["log10_p"],
+                    "LCB": w["lcb"],
+                }
+            )
+    return rows
+
+
+def render_figures(
+    structure: Structure, labels: dict, ckpt_rows: list[dict], trans_rows: list[dict], tau_rows: list[dict],
+    *, tau: float, min_source_cycle: int, sweep: bool,
+) -> list[FigureEntry]:  # fmt: skip
+    """Draw every figure of the job to PNG bytes (nothing is written yet)."""
+    orders = display_orders(structure, labels, tau)
+    figs = {
+        "fig2_alluvial": F.fig_alluvial(structure, labels, min_source_cycle),
+        "fig3_coactivation": F.fig_coactivation(structure, labels, orders, min_source_cycle),
+        "fig4_cycles": F.fig_cycles(structure, ckpt_rows, min_source_cycle),
+        "fig5_change": F.fig_change_heatmaps(structure, trans_rows),
+        "overlay": F.fig_overlay(structure, labels, orders, min_source_cycle),
+    }
+    if sweep:
+        figs["s1_tau_sizes"] = F.fig_tau_sizes(tau_rows)
+        figs["s2_tau_delta"] = F.fig_tau_delta(tau_rows)
+    return [FigureEntry(name, f"{CAPTIONS[name]} τ = {tau:g}." if not name.startswith("s") else CAPTIONS[name], F.to_png(fig))
+            for name, fig in figs.items()]  # fmt: skip
+
+
+def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
+    """Analyse the configured runs and write tables, stats.json, figures and report.html to `output_dir`."""
+    validate(cfg)
+    out = Path(output_dir)
+    mark_output_dir(out)
+    timer = StageTimer()
+    with timer.stage("discovery"):
+        runs = discover(list(cfg.runs), cfg.runs_root)
+    structure = compute_structure(
+        runs,
+        layers=cfg.layers,
+        num_states=cfg.num_states,
+        seed=cfg.seed,
+        min_std=cfg.min_std,
+        two_neighbour=cfg.variant.checkpoint_matching == "two_neighbour",
+        require_behavior_change=cfg.require_behavior_change,
+        device=cfg.device,
+        timer=timer,
+        progress=cfg.progress,
+    )
+    scopes = scopes_of(structure)
+    all_ckpt_rows: list[dict] = []
+    all_trans_rows: list[dict] = []
+    tau_rows: list[dict] = []
+    by_tau: dict[str, dict] = {}
+    main: dict = {}
+    for tau in cfg.taus:
+        with timer.stage("subnetworks"):
+            labels = labels_for_tau(structure, tau)
+            c_rows = checkpoint_rows(structure, labels, tau)
+            t_rows = transition_rows(
+                structure, labels, tau, side=cfg.variant.subnetwork_side, min_source_cycle=cfg.min_source_cycle
+            )
+        with timer.stage("statistics"):
+            by_tau[f"{tau:g}"] = delta_statistics(
+                t_rows,
+                scopes=scopes,
+                benchmark=cfg.benchmark,
+                confidence=cfg.confidence,
+                resamples=cfg.bootstrap_resamples,
+                seed=cfg.seed,
+            )
+            tau_rows += tau_summary_rows(c_rows, t_rows, tau, scopes=scopes, min_source_cycle=cfg.min_source_cycle)
+        all_ckpt_rows += c_rows
+        all_trans_rows += t_rows
+        if math.isclose(tau, cfg.tau):
+            main = {"labels": labels, "ckpt_rows": c_rows, "trans_rows": t_rows, "stats": by_tau[f"{tau:g}"]}
+
+    with timer.stage("figures"):
+        figures = render_figures(
+            structure, main["labels"], main["ckpt_rows"], main["trans_rows"], tau_rows,
+            tau=cfg.tau, min_source_cycle=cfg.min_source_cycle, sweep=len(cfg.taus) > 1,
+        )  # fmt: skip
+
+    run_rows = run_info_rows(runs, structure)
+    stats = {
+        "schema": STATS_SCHEMA,
+        "tau": cfg.tau,
+        "taus": cfg.taus,
+        "variant": asdict(cfg.variant),
+        "robot": runs[0].robot,
+        "layers": structure.layer_names,
+        "num_states": structure.num_states,
+        "state_pool": structure.pool_size,
+        "sampled_with_replacement": structure.sampled_with_replacement,
+        "min_source_cycle": cfg.min_source_cycle,
+        "seed": cfg.seed,
+        "runs": run_rows,
+        "main": main["stats"],
+        "by_tau": by_tau,
+        "tau_summary": tau_rows,
+    }
+    config_yaml = yaml.safe_dump(asdict(cfg), sort_keys=False)
+    with timer.stage("report"):
+        stats["timing_s"] = dict(timer.seconds)
+        html_text = _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer)
+
+    with timer.stage("write"):
+        files = _write_outputs(out, stats, all_ckpt_rows, all_trans_rows, tau_rows, figures, html_text)
+    with timer.stage("dashboard"):
+        _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer)
+    stats["timing_s"] = dict(timer.seconds)
+    atomic_write_json(out / STATS_FILE, jsonable(stats))
+    return AnalysisResult(output_dir=out, stats=stats, files=files, timing=dict(timer.seconds))
+
+
+def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer) -> str:
+    intro = [
+        f"Robot {stats['robot']}; {len(runs)} run(s) "
+        f"({sum(r.condition == CONTINUAL for r in runs)} continual, {sum(r.condition == CONTROL for r in runs)} control); "
+        f"{len(structure.checkpoints)} successful checkpoints; layers {', '.join(structure.layer_names)}.",
+        f"τ = {cfg.tau:g}; variant {cfg.variant.name}: subnetworks on the {cfg.variant.subnetwork_side} checkpoint of "
+        f"each transition, {cfg.variant.checkpoint_matching.replace('_', '-')} matching for per-checkpoint persistence.",
+        f"T = {structure.num_states} shared states sampled (seed {cfg.seed}) from a pool of {structure.pool_size}; "
+        f"statistics over transitions with source cycle ≥ {cfg.min_source_cycle}.",
+    ]
+    if structure.sampled_with_replacement:
+        intro.append(
+            f"Note: the pool holds fewer states than T = {structure.num_states}, so states were drawn with replacement."
+        )
+    ckpt_cols = list(main["ckpt_rows"][0]) if main["ckpt_rows"] else []
+    trans_cols = list(main["trans_rows"][0]) if main["trans_rows"] else []
+    sections = [
+        ("Runs", html_table(list(stats["runs"][0]), stats["runs"])),
+        (f"Δ statistics at τ = {cfg.tau:g} (percentage points)", html_table(list(_stats_rows(main["stats"])[0]), _stats_rows(main["stats"]))),
+    ]  # fmt: skip
+    welch = _welch_rows(main["stats"])
+    if welch:
+        sections.append(("Continual versus control (Welch, one-sided)", html_table(list(welch[0]), welch)))
+    if len(cfg.taus) > 1:
+        sections.append(("τ sensitivity", html_table(list(tau_rows[0]), tau_rows)))
+    sections += [
+        (f"Per-checkpoint table (τ = {cfg.tau:g})", html_table(ckpt_cols, main["ckpt_rows"], cfg.report_max_rows)),
+        (f"Per-transition table (τ = {cfg.tau:g})", html_table(trans_cols, main["trans_rows"], cfg.report_max_rows)),
+        ("Time per stage (s)", html_table(["stage", "seconds"], [[k, v] for k, v in timer.seconds.items()])),
+    ]
+    train_cfgs = "".join(
+        f"<details><summary>{run.label}</summary><pre>{yaml.safe_dump(run.train_config, sort_keys=False)}</pre></details>"
+        for run in runs
+        if run.train_config
+    )
+    if train_cfgs:
+        sections.append(("Training configs (saved by each run)", train_cfgs))
+    return build_report(
+        title=f"selfexp analysis: {stats['robot']}, τ = {cfg.tau:g}",
+        intro=intro,
+        sections=sections,
+        figures=figures,
+        config_yaml=config_yaml,
+    )
+
+
+def _write_outputs(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    for name, data in [
+        (CHECKPOINT_TABLE, csv_bytes(ckpt_rows)),
+        (TRANSITION_TABLE, csv_bytes(trans_rows)),
+        (TAU_TABLE, csv_bytes(tau_rows)),
+        *[(f"{FIGURES_DIR}/{f.name}.png", f.png) for f in figures],
+    ]:
+        atomic_write_bytes(out / name, data)
+        files.append(out / name)
+    atomic_write_json(out / STATS_FILE, jsonable(stats))
+    atomic_write_bytes(out / REPORT_FILE, html_text.encode())
+    files += [out / STATS_FILE, out / REPORT_FILE]
+    return files
+
+
+def _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer) -> None:
+    logger = dashboard.make_logger(
+        cfg.logger,
+        exp_name=f"analysis__{stats['robot']}__tau{cfg.tau:g}__{out.name}",
+        log_dir=out,
+        group="analysis",
+        tags=["analysis", cfg.variant.name, stats["robot"]],
+        config=jsonable(asdict(cfg)),
+        job_type="analysis",
+    )
+    try:
+        for k, tau in enumerate(stats["taus"]):
+            metrics = {"tau_sweep/tau": tau}
+            for r in (r for r in tau_rows if r["tau"] == tau):
+                prefix = f"tau_sweep/{r['condition']}/{r['layer']}"
+                for key in ("delta_mean", "self_size_mean", "task_size_mean"):
+                    if math.isfinite(r[key]):
+                        metrics[f"{prefix}/{key}"] = r[key]
+            dashboard.log_metrics(logger, metrics, step=k)
+        final = len(stats["taus"])
+        metrics = {f"time/{k}": v for k, v in timer.seconds.items()}
+        for cond, scopes in main["stats"]["conditions"].items():
+            for scope, s in scopes.items():
+                for key in ("n", "mean", "sd", "se", "z", "log10_p", "z_benchmark", "lower_bound_one_sided"):
+                    v = s[key]
+                    if isinstance(v, int | float) and math.isfinite(v):
+                        metrics[f"analysis/{cond}/{scope}/delta_{key}"] = v
+        dashboard.log_metrics(logger, metrics, step=final)
+        dashboard.log_images(logger, {f"figures/{f.name}": out / FIGURES_DIR / f"{f.name}.png" for f in figures}, step=final)
+        srows = _stats_rows(main["stats"])
+        if srows:
+            dashboard.log_table(logger, "tables/delta_statistics", list(srows[0]), [list(r.values()) for r in srows])
+        for name, rows in (("tables/checkpoints", main["ckpt_rows"]), ("tables/transitions", main["trans_rows"])):
+            if rows:
+                dashboard.log_table(logger, name, list(rows[0]), [[jsonable(v) for v in r.values()] for r in rows])
+    finally:
+        dashboard.finish(logger)
+
+
+def mark_output_dir(output_dir: str | Path) -> None:
+    """Tag a folder as analysis output so run discovery never treats it as a training run or sweep."""
+    path = Path(output_dir)
+    path.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path / ANALYSIS_MARKER, b"selfexp analysis output\n")

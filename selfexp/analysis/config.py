@@ -1,0 +1,112 @@
+"""Typed configuration of the analysis app, registered in Hydra's ConfigStore.
+
+`conf/analysis.yaml` starts with `defaults: [analysis_schema, ...]` and every `conf/variant/*.yaml` with
+`defaults: [variant_schema, _self_]`, so a misspelt key fails at start-up with Hydra's own error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from hydra.core.config_store import ConfigStore
+
+from selfexp.analysis.errors import AnalysisError
+from selfexp.dashboard import LoggerConfig
+
+SUBNETWORK_SIDES = ("target", "source")
+CHECKPOINT_MATCHINGS = ("one_sided", "two_neighbour")
+
+
+@dataclass
+class VariantConfig:
+    """The choices on which the paper and the authors' notebooks differ (authors_code_facts.md §1)."""
+
+    # name shown in reports and dashboard tags
+    name: str = "paper"
+    # which checkpoint of a transition defines self/task for Δ: `target` (paper §S6) or `source` (notebooks)
+    subnetwork_side: str = "target"
+    # per-checkpoint persistence: `one_sided` (matched with its predecessor) or `two_neighbour` (t-1 and t+1)
+    checkpoint_matching: str = "one_sided"
+
+
+@dataclass
+class AnalysisConfig:
+    """Everything one analysis job needs; `runs` empty means the newest sweep or run under `runs_root`."""
+
+    # folder the training app writes runs under (relative to the working directory)
+    runs_root: str = "runs"
+    # run directories or sweep folders to analyse together; empty = the newest sweep or run under runs_root
+    runs: list[str] = field(default_factory=list)
+    # co-activation threshold: units i, j are linked when |R_ij| >= tau
+    tau: float = 0.7
+    # extra tau values analysed in the same job for the sensitivity figures S1/S2 (tau itself is always included)
+    tau_sweep: list[float] = field(default_factory=list)
+    # hidden layer indices to analyse; null = every hidden layer of the network
+    layers: list[int] | None = None
+    # number of shared reference states T sampled from the pooled reference episodes
+    num_states: int = 50_000
+    # seed of the state sampling and of the bootstrap
+    seed: int = 0
+    # a unit is dead when the std of its post-activation output over the T states is <= min_std
+    min_std: float = 1e-5
+    # a transition enters the statistics when its source cycle (as numbered in the manifest, from 0) is >= this
+    min_source_cycle: int = 15
+    # continual runs: count only neighbouring checkpoints whose behaviours differ (control runs use every pair)
+    require_behavior_change: bool = True
+    # benchmark of the second one-sided z-test, in percentage points (paper §S6 test B)
+    benchmark: float = 15.0
+    # confidence of the one-sided lower bound and of the bootstrap interval
+    confidence: float = 0.99
+    # bootstrap resamples of the mean Δ (0 switches the bootstrap off)
+    bootstrap_resamples: int = 10_000
+    # torch device for activations and the T-long matrix products (`cpu`, `cuda`)
+    device: str = "cpu"
+    # rows of each table shown inline in report.html (the CSV files always hold every row)
+    report_max_rows: int = 300
+    # show a progress bar over checkpoints
+    progress: bool = True
+    variant: VariantConfig = field(default_factory=VariantConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+
+    @property
+    def taus(self) -> list[float]:
+        """Every tau this job analyses, sorted, the main tau included."""
+        return sorted({round(float(t), 6) for t in [self.tau, *self.tau_sweep]})
+
+
+def validate(cfg: AnalysisConfig) -> None:
+    """Check the settings before any work starts; raise AnalysisError naming the bad key."""
+    for t in [cfg.tau, *cfg.tau_sweep]:
+        if not (isinstance(t, int | float) and math.isfinite(t) and 0.0 < t <= 1.0):
+            raise AnalysisError(f"tau={t!r} is outside (0, 1]: the threshold is on |cosine| and must be in (0, 1]")
+    if cfg.num_states < 2:
+        raise AnalysisError(f"num_states={cfg.num_states} is too small: at least 2 states are needed")
+    if cfg.min_std < 0:
+        raise AnalysisError(f"min_std={cfg.min_std} must be >= 0")
+    if not 0.5 < cfg.confidence < 1.0:
+        raise AnalysisError(f"confidence={cfg.confidence} must lie in (0.5, 1)")
+    if cfg.bootstrap_resamples < 0:
+        raise AnalysisError(f"bootstrap_resamples={cfg.bootstrap_resamples} must be >= 0")
+    if cfg.layers is not None and (not cfg.layers or any(i < 0 for i in cfg.layers)):
+        raise AnalysisError(f"layers={cfg.layers} must be a non-empty list of hidden layer indices (0, 1, ...)")
+    if cfg.variant.subnetwork_side not in SUBNETWORK_SIDES:
+        raise AnalysisError(
+            f"variant.subnetwork_side={cfg.variant.subnetwork_side!r} is not one of {', '.join(SUBNETWORK_SIDES)}"
+        )
+    if cfg.variant.checkpoint_matching not in CHECKPOINT_MATCHINGS:
+        raise AnalysisError(
+            f"variant.checkpoint_matching={cfg.variant.checkpoint_matching!r} is not one of "
+            f"{', '.join(CHECKPOINT_MATCHINGS)}"
+        )
+
+
+def register_configs() -> None:
+    """Register the analysis schemas (and the logger schema when no other app registered it yet)."""
+    cs = ConfigStore.instance()
+    cs.store(name="analysis_schema", node=AnalysisConfig)
+    cs.store(group="variant", name="variant_schema", node=VariantConfig)
+    if "logger_schema.yaml" not in cs.repo.get("logger", {}):
+        cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+
+
+register_configs()

@@ -1,0 +1,315 @@
+"""The analysis pipeline over a set of runs: the tau-independent structure once, then each tau's tables.
+
+Activations, z-scores, co-activation matrices and the Hungarian matching do not depend on tau (only module
+membership does), so they are computed once per checkpoint, layer and neighbouring pair, and every tau of
+a sweep reuses them. Only a sliding window of three checkpoints' T-long traces is kept in memory.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from selfexp import rundir
+from selfexp.analysis.activations import layer_activations, layer_state, load_policy
+from selfexp.analysis.discovery import CONTROL, RunInfo
+from selfexp.analysis.errors import AnalysisError
+from selfexp.analysis.matching import PairMatch, combine_neighbours, match_layers, percent_change
+from selfexp.analysis.states import pool_states, sample_states
+from selfexp.analysis.subnetworks import block_labels, block_sizes, display_order, self_mask
+from selfexp.analysis.timing import StageTimer
+
+ALL_LAYERS = "all"
+
+
+@dataclass
+class LayerRecord:
+    """What the tau-dependent steps need of one checkpoint's layer once its traces are dropped."""
+
+    width: int
+    alive: np.ndarray
+    coact: np.ndarray
+    persistence: np.ndarray | None = None  # per alive unit, NaN where never matched
+
+
+@dataclass
+class CheckpointRecord:
+    """One analysed checkpoint: its run, its place in the run, and per-layer records."""
+
+    run: int
+    position: int
+    ckpt: rundir.Checkpoint
+    layers: dict[int, LayerRecord] = field(default_factory=dict)
+
+
+@dataclass
+class Structure:
+    """Everything tau-independent: checkpoints, matched pairs, per-unit persistence and the transitions."""
+
+    runs: list[RunInfo]
+    layers: list[int]
+    layer_names: list[str]
+    checkpoints: list[CheckpointRecord]
+    pairs: dict[tuple[int, int, int], PairMatch]
+    transitions: list[tuple[int, int]]
+    pool_size: int
+    num_states: int
+    sampled_with_replacement: bool
+
+    def condition(self, ck: int) -> str:
+        return self.runs[self.checkpoints[ck].run].condition
+
+
+def resolve_layers(requested: Sequence[int] | None, depth: int) -> list[int]:
+    """The hidden layer indices to analyse, checked against the network depth."""
+    layers = list(range(depth)) if requested is None else sorted(set(int(i) for i in requested))
+    bad = [i for i in layers if i >= depth]
+    if bad:
+        raise AnalysisError(f"layers={list(requested or [])}: the network has {depth} hidden layer(s), indices 0..{depth - 1}")
+    return layers
+
+
+def needed_pairs(n: int, two_neighbour: bool) -> list[tuple[int, int]]:
+    """Positions (source, target) within a run to match: every neighbour, plus t+-2 at the ends when asked."""
+    pairs = [(i, i + 1) for i in range(n - 1)]
+    if two_neighbour and n >= 3:
+        pairs += sorted({(0, 2), (n - 3, n - 1)})
+    return pairs
+
+
+def pairings_of(pos: int, n: int, two_neighbour: bool) -> list[tuple[tuple[int, int], str]]:
+    """The pairs that score one checkpoint's units, and which side of each pair it is on."""
+    if not two_neighbour:
+        return [((pos - 1, pos), "target")] if pos > 0 else [((0, 1), "source")]
+    if n == 2:
+        return [((0, 1), "source")] if pos == 0 else [((0, 1), "target")]
+    if pos == 0:
+        return [((0, 1), "source"), ((0, 2), "source")]
+    if pos == n - 1:
+        return [((n - 2, n - 1), "target"), ((n - 3, n - 1), "target")]
+    return [((pos - 1, pos), "target"), ((pos, pos + 1), "source")]
+
+
+def counted_transitions(run: RunInfo, require_behavior_change: bool) -> list[tuple[int, int]]:
+    """Neighbouring positions that form transitions: behaviour changes in continual runs, every pair in controls."""
+    ck = run.checkpoints
+    keep_all = run.condition == CONTROL or not require_behavior_change
+    return [(i, i + 1) for i in range(len(ck) - 1) if keep_all or ck[i].behavior != ck[i + 1].behavior]
+
+
+def compute_structure(
+    runs: Sequence[RunInfo],
+    *,
+    layers: Sequence[int] | None,
+    num_states: int,
+    seed: int,
+    min_std: float,
+    two_neighbour: bool,
+    require_behavior_change: bool,
+    device: str = "cpu",
+    timer: StageTimer | None = None,
+    progress: bool = False,
+) -> Structure:
+    """Shared states, per-layer traces, co-activation and matching for every run (tau-independent)."""
+    timer = timer or StageTimer()
+    runs = list(runs)
+    manifest0 = runs[0].manifest
+    depth = int(manifest0["network"]["depth"])
+    layer_idx = resolve_layers(layers, depth)
+    names = [f"hidden_{i}" for i in layer_idx]
+    try:
+        dev = torch.device(device)
+        torch.empty(0, device=dev)
+    except (RuntimeError, AssertionError) as exc:
+        raise AnalysisError(f"device={device!r} is not usable here ({str(exc).splitlines()[0]})") from None
+
+    with timer.stage("states"):
+        all_ckpts = [c for r in runs for c in r.checkpoints]
+        pool = pool_states(all_ckpts, obs_dim=int(manifest0["robot"]["obs_dim"]))
+        states_np, replaced = sample_states(pool, num_states, seed)
+        states = torch.from_numpy(states_np).to(dev)
+
+    records: list[CheckpointRecord] = []
+    pairs: dict[tuple[int, int, int], PairMatch] = {}
+    transitions: list[tuple[int, int]] = []
+    bar = tqdm(total=len(all_ckpts), desc="checkpoints", unit="ckpt", disable=not progress, leave=False)
+    for r_i, run in enumerate(runs):
+        base = len(records)
+        n = len(run.checkpoints)
+        wanted = needed_pairs(n, two_neighbour)
+        window: dict[int, dict] = {}
+        for pos, ck in enumerate(run.checkpoints):
+            with timer.stage("activations"):
+                net = load_policy(ck, run.manifest).to(dev)
+                acts = layer_activations(net, states, layer_idx)
+            rec = CheckpointRecord(run=r_i, position=pos, ckpt=ck)
+            window[pos] = {}
+            with timer.stage("zscore_coactivation"):
+                for i in layer_idx:
+                    st = layer_state(acts[i], min_std, f"{ck.path} layer hidden_{i}")
+                    window[pos][i] = st
+                    rec.layers[i] = LayerRecord(width=st.width, alive=st.alive, coact=st.coact)
+            del acts
+            records.append(rec)
+            with timer.stage("matching"):
+                for s, t in wanted:
+                    if t == pos:
+                        for i in layer_idx:
+                            pairs[(base + s, base + t, i)] = match_layers(window[s][i], window[t][i])
+            # the traces of a checkpoint are needed until the pairs reaching two positions ahead are matched
+            for old in [p for p in window if p < pos - 2]:
+                del window[old]
+            bar.update(1)
+        with timer.stage("matching"):
+            for pos in range(n):
+                for i in layer_idx:
+                    scored = [(pairs[(base + s, base + t, i)], side) for (s, t), side in pairings_of(pos, n, two_neighbour)]
+                    rec_layer = records[base + pos].layers[i]
+                    rec_layer.persistence = combine_neighbours(scored, rec_layer.alive.size)
+        transitions += [(base + s, base + t) for s, t in counted_transitions(run, require_behavior_change)]
+        window.clear()
+    bar.close()
+    return Structure(
+        runs=runs,
+        layers=layer_idx,
+        layer_names=names,
+        checkpoints=records,
+        pairs=pairs,
+        transitions=transitions,
+        pool_size=int(pool.shape[0]),
+        num_states=int(num_states),
+        sampled_with_replacement=replaced,
+    )
+
+
+def labels_for_tau(structure: Structure, tau: float) -> dict[tuple[int, int], np.ndarray]:
+    """Block labels of every (checkpoint, layer) at one tau."""
+    return {
+        (c, i): block_labels(rec.layers[i].coact, tau)
+        for c, rec in enumerate(structure.checkpoints)
+        for i in structure.layers
+    }
+
+
+def _nanmean(x: np.ndarray) -> float:
+    x = x[~np.isnan(x)]
+    return float(x.mean()) if x.size else math.nan
+
+
+def checkpoint_rows(structure: Structure, labels: dict[tuple[int, int], np.ndarray], tau: float) -> list[dict]:
+    """The per-checkpoint table at one tau: alive units, blocks, self/task sizes and mean persistence per layer."""
+    rows = []
+    for c, rec in enumerate(structure.checkpoints):
+        run = structure.runs[rec.run]
+        for i, name in zip(structure.layers, structure.layer_names, strict=True):
+            lr = rec.layers[i]
+            lab = labels[(c, i)]
+            is_self = self_mask(lab)
+            p = lr.persistence if lr.persistence is not None else np.full(lab.size, np.nan)
+            rows.append(
+                {
+                    "tau": tau,
+                    "run": run.label,
+                    "condition": run.condition,
+                    "checkpoint": rec.ckpt.name,
+                    "index": rec.ckpt.index,
+                    "cycle": rec.ckpt.cycle,
+                    "behavior": rec.ckpt.behavior,
+                    "layer": name,
+                    "units": lr.width,
+                    "alive": int(lr.alive.size),
+                    "dead": int(lr.width - lr.alive.size),
+                    "blocks": int(block_sizes(lab).size),
+                    "self_size": int(is_self.sum()),
+                    "task_size": int((~is_self).sum()),
+                    "self_scored": int((~np.isnan(p[is_self])).sum()),
+                    "task_scored": int((~np.isnan(p[~is_self])).sum()),
+                    "self_persistence": _nanmean(p[is_self]),
+                    "task_persistence": _nanmean(p[~is_self]),
+                }
+            )
+    return rows
+
+
+def transition_rows(
+    structure: Structure,
+    labels: dict[tuple[int, int], np.ndarray],
+    tau: float,
+    *,
+    side: str,
+    min_source_cycle: int,
+) -> list[dict]:
+    """The per-transition table at one tau: C_self, C_task and Δ per layer and across layers (pooled units)."""
+    rows = []
+    for s, t in structure.transitions:
+        src, tgt = structure.checkpoints[s], structure.checkpoints[t]
+        run = structure.runs[src.run]
+        base = {
+            "tau": tau,
+            "run": run.label,
+            "condition": run.condition,
+            "source": src.ckpt.name,
+            "target": tgt.ckpt.name,
+            "source_cycle": src.ckpt.cycle,
+            "target_cycle": tgt.ckpt.cycle,
+            "source_behavior": src.ckpt.behavior,
+            "target_behavior": tgt.ckpt.behavior,
+            "kind": f"{src.ckpt.behavior}->{tgt.ckpt.behavior}",
+            "included": src.ckpt.cycle >= min_source_cycle,
+        }
+        pooled = {"self_sum": 0.0, "task_sum": 0.0, "self_n": 0, "task_n": 0, "self_size": 0, "task_size": 0}
+        for i, name in zip(structure.layers, structure.layer_names, strict=True):
+            pm = structure.pairs[(s, t, i)]
+            change = percent_change(pm.persistence)
+            owner = t if side == "target" else s
+            lab = labels[(owner, i)]
+            member = self_mask(lab)[pm.cols if side == "target" else pm.rows]
+            c_self, c_task = change[member], change[~member]
+            pooled["self_sum"] += float(c_self.sum())
+            pooled["task_sum"] += float(c_task.sum())
+            pooled["self_n"] += int(c_self.size)
+            pooled["task_n"] += int(c_task.size)
+            n_self = int(self_mask(lab).sum())
+            pooled["self_size"] += n_self
+            pooled["task_size"] += int(lab.size - n_self)
+            rows.append(
+                _delta_row(base, name, n_self, int(lab.size - n_self), c_self.size, c_task.size,
+                           float(c_self.mean()) if c_self.size else math.nan,
+                           float(c_task.mean()) if c_task.size else math.nan)
+            )  # fmt: skip
+        if len(structure.layers) > 1:
+            ms = pooled["self_sum"] / pooled["self_n"] if pooled["self_n"] else math.nan
+            mt = pooled["task_sum"] / pooled["task_n"] if pooled["task_n"] else math.nan
+            rows.append(
+                _delta_row(base, ALL_LAYERS, pooled["self_size"], pooled["task_size"], pooled["self_n"],
+                           pooled["task_n"], ms, mt)
+            )  # fmt: skip
+    return rows
+
+
+def _delta_row(
+    base: dict, layer: str, self_size: int, task_size: int, self_scored: int, task_scored: int, cs: float, ct: float
+) -> dict:
+    return {
+        **base,
+        "layer": layer,
+        "self_size": self_size,
+        "task_size": task_size,
+        "self_scored": int(self_scored),
+        "task_scored": int(task_scored),
+        "change_self": cs,
+        "change_task": ct,
+        "delta": ct - cs,
+    }
+
+
+def display_orders(structure: Structure, labels: dict[tuple[int, int], np.ndarray], tau: float) -> dict:
+    """Reverse Cuthill-McKee display order of every (checkpoint, layer) at one tau."""
+    return {
+        key: display_order(structure.checkpoints[key[0]].layers[key[1]].coact, lab, tau) for key, lab in labels.items()
+    }

@@ -1,0 +1,217 @@
+"""Dataclass schemas of the training app's config groups, registered once in Hydra's ConfigStore.
+
+Each YAML under conf/ starts with `defaults: [<schema>, _self_]`, so an unknown key or a value of the
+wrong type fails at start-up with Hydra's own error. The app converts the composed config with
+`OmegaConf.to_object`, so library code only ever sees these dataclasses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from selfexp.dashboard import LoggerConfig
+from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
+from selfexp.policy import ACTIVATIONS
+from selfexp.robots import TRAINABLE_ROBOTS
+
+CARRY_MODES = ("actor", "actor_critic")
+ON_FAIL = ("revert", "accept")
+
+
+@dataclass
+class RobotConfig:
+    """The robot and its environment settings."""
+
+    name: str = "quadruped"
+    # another MJCF file for this robot (same joints and actuators); empty = the bundled model
+    xml_path: str | None = None
+    # end episodes early when the torso falls (off: time limit only, as the paper)
+    terminate_on_fall: bool = False
+    # reset noise on joint angles (rad, uniform) and velocities (Gaussian std)
+    reset_noise_scale: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.name not in TRAINABLE_ROBOTS:
+            raise ValueError(f"robot.name={self.name!r}: choose one of {', '.join(TRAINABLE_ROBOTS)}")
+
+
+@dataclass
+class CurriculumConfig:
+    """The behaviours of one cycle, in order; single-behaviour controls repeat one behaviour."""
+
+    name: str = "walk_wiggle_bob"
+    behaviors: list[str] = field(default_factory=lambda: ["walk", "wiggle", "bob"])
+
+    def __post_init__(self) -> None:
+        if not self.behaviors:
+            raise ValueError(f"curriculum {self.name!r} has no behaviors")
+
+    @property
+    def is_control(self) -> bool:
+        return len(set(self.behaviors)) == 1
+
+
+@dataclass
+class NetworkConfig:
+    """Actor and critic MLPs."""
+
+    depth: int = 2
+    width: int = 150
+    # relu | elu | tanh | leaky_relu
+    activation: str = "relu"
+    # LayerNorm -> tanh after the first linear layer (the Continual World actor)
+    layernorm_tanh_first: bool = False
+
+    def __post_init__(self) -> None:
+        if self.depth < 1:
+            raise ValueError(f"network.depth={self.depth}: must be >= 1")
+        if self.width < 1:
+            raise ValueError(f"network.width={self.width}: must be >= 1")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"network.activation={self.activation!r}: choose one of {', '.join(ACTIVATIONS)}")
+
+
+@dataclass
+class SACConfig:
+    """Soft Actor-Critic hyperparameters (paper Table S8, quadruped column)."""
+
+    gamma: float = 0.99
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    alpha_lr: float = 3e-3
+    alpha_init: float = 0.2
+    # null = -action_dim (the paper's -8 for the quadruped)
+    target_entropy: float | None = None
+    # Polyak factor of the target Q-nets per update
+    target_tau: float = 0.003
+    # gradient-norm clip for actor and critic (0 = off; the authors' rl_games ignored its 1.0)
+    grad_clip: float = 1.0
+    # what a phase inherits from the previous one: `actor` (the paper) or `actor_critic` (the authors' code)
+    carry: str = "actor"
+
+    def __post_init__(self) -> None:
+        if self.carry not in CARRY_MODES:
+            raise ValueError(f"sac.carry={self.carry!r}: choose one of {', '.join(CARRY_MODES)}")
+
+
+@dataclass
+class PlateauConfig:
+    """The phase-stop rule of the paper's S9 (steps are aggregated over all worlds)."""
+
+    # warm-up guard: no plateau check before this many env steps in the phase
+    min_steps: int = 250_000_000
+    # hard cap on env steps per phase
+    max_steps: int = 1_500_000_000
+    # episodes per window; two consecutive windows are compared
+    window_episodes: int = 50_000
+    # minimum mean return of the recent window for a plateau
+    min_return: float = 500.0
+    # maximum relative change of the window means
+    rel_change: float = 0.05
+    # |change of means| must stay within this many standard deviations of both windows' returns
+    std_coeff: float = 1.0
+    # a phase passes when its final window mean reaches this (the authors' code used 1000 for all)
+    pass_return: float = 1000.0
+    # per-behaviour overrides of min_return and pass_return (the paper's behaviour-specific thresholds)
+    min_return_by_behavior: dict[str, float] = field(default_factory=dict)
+    pass_return_by_behavior: dict[str, float] = field(default_factory=dict)
+    # retries of a failed phase (new seed, same incoming weights)
+    max_retries: int = 2
+    # after the last failed retry: `revert` to the incoming weights (the paper) or `accept` the last attempt
+    on_fail: str = "revert"
+
+    def __post_init__(self) -> None:
+        if self.on_fail not in ON_FAIL:
+            raise ValueError(f"plateau.on_fail={self.on_fail!r}: choose one of {', '.join(ON_FAIL)}")
+        if self.window_episodes < 1:
+            raise ValueError(f"plateau.window_episodes={self.window_episodes}: must be >= 1")
+        if not 0 <= self.min_steps <= self.max_steps:
+            raise ValueError(f"plateau.min_steps={self.min_steps} must lie in [0, max_steps={self.max_steps}]")
+        if self.max_retries < 0:
+            raise ValueError(f"plateau.max_retries={self.max_retries}: must be >= 0")
+
+    def min_return_for(self, behavior: str) -> float:
+        return float(self.min_return_by_behavior.get(behavior, self.min_return))
+
+    def pass_return_for(self, behavior: str) -> float:
+        return float(self.pass_return_by_behavior.get(behavior, self.pass_return))
+
+
+@dataclass
+class ProfileConfig:
+    """Budgets: how big and how long a run is (demo on a laptop CPU; paper on a GPU machine)."""
+
+    name: str = "demo"
+    # curriculum cycles (each runs every behaviour of the curriculum once)
+    cycles: int = 2
+    # parallel worlds in the batched env
+    num_envs: int = 32
+    # control steps per episode
+    max_episode_steps: int = 1000
+    # vector steps collected between update rounds
+    steps_per_batch: int = 4
+    # SAC updates per vector step (the paper's "updates / env step")
+    updates_per_step: float = 1.0
+    batch_size: int = 256
+    # replay capacity (transitions) of the fresh per-phase buffer
+    buffer_size: int = 1_000_000
+    # env steps of uniform random actions at the start of every phase
+    warmup_steps: int = 10_000
+    # length of the deterministic reference episode saved with each checkpoint (0 = episode length)
+    reference_steps: int = 0
+    # torch threads for the learner (0 = all cores)
+    threads: int = 0
+    # log training metrics every this many env steps
+    log_every: int = 5_000
+    # fuse the environment's observation/reward maths with torch.compile
+    compile_env: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("cycles", "num_envs", "max_episode_steps", "steps_per_batch", "batch_size", "buffer_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"profile.{name}={getattr(self, name)}: must be >= 1")
+        if self.updates_per_step < 0:
+            raise ValueError(f"profile.updates_per_step={self.updates_per_step}: must be >= 0")
+
+
+@dataclass
+class TrainConfig:
+    """The whole training job."""
+
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    behaviors: dict[str, BehaviorConfig] = field(default_factory=dict)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    sac: SACConfig = field(default_factory=SACConfig)
+    plateau: PlateauConfig = field(default_factory=PlateauConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    profile: ProfileConfig = field(default_factory=ProfileConfig)
+    seed: int = 0
+    # where run directories go (relative to the working directory)
+    runs_root: str = "runs"
+    # torch device of the learner and the env's observation maths
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        missing = sorted(set(self.curriculum.behaviors) - set(self.behaviors))
+        if missing:
+            raise ValueError(
+                f"curriculum {self.curriculum.name!r} uses behaviour(s) {missing} that have no config; "
+                f"configured: {', '.join(sorted(self.behaviors))} (built in: {', '.join(BEHAVIORS)})"
+            )
+
+
+def register_configs() -> None:
+    """Register every schema in Hydra's ConfigStore (idempotent)."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="train_schema", node=TrainConfig)
+    cs.store(group="robot", name="robot_schema", node=RobotConfig)
+    cs.store(group="behavior", name="behavior_schema", node=BehaviorConfig)
+    cs.store(group="curriculum", name="curriculum_schema", node=CurriculumConfig)
+    cs.store(group="network", name="network_schema", node=NetworkConfig)
+    cs.store(group="sac", name="sac_schema", node=SACConfig)
+    cs.store(group="plateau", name="plateau_schema", node=PlateauConfig)
+    cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+    cs.store(group="profile", name="profile_schema", node=ProfileConfig)

@@ -1,0 +1,141 @@
+"""Dashboard logging through TorchRL's logger classes (W&B by default, offline without credentials)."""
+
+from __future__ import annotations
+
+import netrc
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+BACKENDS = ("wandb", "csv", "none")
+
+
+@dataclass
+class LoggerConfig:
+    """Where metrics go: `wandb` (default), `csv` or `none`."""
+
+    backend: str = "wandb"
+    # W&B project the runs go to
+    project: str = "selfexp"
+    # W&B entity (team or user); empty = the account's default
+    entity: str = ""
+    # online | offline | auto (online only when credentials are set up)
+    mode: str = "auto"
+    # extra tags added to every run
+    tags: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"logger.backend={self.backend!r} is not one of {', '.join(BACKENDS)}")
+        if self.mode not in ("auto", "online", "offline"):
+            raise ValueError(f"logger.mode={self.mode!r} is not one of auto, online, offline")
+
+
+def wandb_credentials_present() -> bool:
+    """True when an API key is in the environment or in ~/.netrc for the W&B host."""
+    if os.environ.get("WANDB_API_KEY"):
+        return True
+    if os.environ.get("WANDB_MODE", "").lower() in ("offline", "dryrun", "disabled"):
+        return False
+    try:
+        auth = netrc.netrc().authenticators("api.wandb.ai")
+    except (FileNotFoundError, netrc.NetrcParseError, OSError):
+        return False
+    return auth is not None
+
+
+def make_logger(
+    cfg: LoggerConfig,
+    *,
+    exp_name: str,
+    log_dir: str | os.PathLike,
+    group: str | None = None,
+    tags: Iterable[str] = (),
+    config: Mapping[str, Any] | None = None,
+    job_type: str = "train",
+):
+    """A TorchRL logger for one job (None for backend `none`); W&B files go under `log_dir`."""
+    log_dir = Path(log_dir)
+    if cfg.backend == "none":
+        return None
+    if cfg.backend == "csv":
+        from torchrl.record.loggers.csv import CSVLogger
+
+        logger = CSVLogger(exp_name=exp_name, log_dir=str(log_dir / "csv"))
+        if config is not None:
+            logger.log_hparams(dict(config))
+        return logger
+    from torchrl.record.loggers.wandb import WandbLogger
+
+    offline = cfg.mode == "offline" or (cfg.mode == "auto" and not wandb_credentials_present())
+    log_dir.mkdir(parents=True, exist_ok=True)
+    kwargs: dict[str, Any] = {
+        "group": group,
+        "tags": sorted(set(list(tags) + list(cfg.tags))),
+        "job_type": job_type,
+        "config": dict(config) if config is not None else None,
+        "reinit": "create_new",
+    }
+    if cfg.entity:
+        kwargs["entity"] = cfg.entity
+    return WandbLogger(
+        exp_name=exp_name,
+        offline=offline,
+        save_dir=str(log_dir),
+        project=cfg.project,
+        log_env_packages=False,
+        **kwargs,
+    )
+
+
+def log_metrics(logger, metrics: Mapping[str, float], step: int) -> None:
+    """Log a dict of scalars at `step` (no-op without a logger)."""
+    if logger is None:
+        return
+    for k, v in metrics.items():
+        logger.log_scalar(k, float(v), step=step)
+
+
+def log_images(logger, images: Mapping[str, str | os.PathLike], step: int | None = None) -> None:
+    """Log image files (PNG) to W&B; the CSV logger has no images, so it records their paths."""
+    if logger is None:
+        return
+    exp = getattr(logger, "experiment", None)
+    if _is_wandb_run(exp):
+        import wandb
+
+        exp.log({k: wandb.Image(str(v)) for k, v in images.items()}, step=step)
+    elif hasattr(logger, "log_str"):
+        for k, v in images.items():
+            logger.log_str(k, str(v), step=step or 0)
+
+
+def log_table(logger, name: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+    """Log a table to W&B (no-op for the CSV logger, whose tables are the files the app writes)."""
+    if logger is None:
+        return
+    exp = getattr(logger, "experiment", None)
+    if _is_wandb_run(exp):
+        import wandb
+
+        exp.log({name: wandb.Table(columns=list(columns), data=[list(r) for r in rows])})
+
+
+def finish(logger) -> None:
+    """Close the job's run so the next job of a multirun starts its own (W&B `run.finish()`)."""
+    if logger is None:
+        return
+    exp = getattr(logger, "experiment", None)
+    if _is_wandb_run(exp):
+        exp.finish()
+    elif hasattr(logger, "flush"):
+        try:
+            logger.flush()
+        except Exception:
+            pass
+
+
+def _is_wandb_run(exp) -> bool:
+    return exp is not None and type(exp).__module__.startswith("wandb")

@@ -1,0 +1,340 @@
+"""One TorchRL environment stepping N MuJoCo worlds of one robot with MuJoCo's own threaded C stepping.
+
+Physics runs in `mujoco.rollout` on a persistent thread pool (the GIL is released while it runs);
+observations and rewards are torch functions of the batched qpos/qvel (selfexp.envs.state / .rewards),
+so nothing loops over worlds in Python. Finished worlds are reset through TorchRL's partial-reset path
+(`step_and_maybe_reset`, used by collectors and `rollout(break_when_any_done=False)`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, fields
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout as mj_rollout
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from selfexp.envs import rewards as R
+from selfexp.envs import state as S
+from selfexp.robots import TRAINABLE_ROBOTS, RobotModel, compile_model, robot_model
+
+
+@dataclass
+class EnvConfig:
+    """Settings of the batched environment (the `robot` config group sets the robot's own)."""
+
+    robot: str = "quadruped"
+    num_envs: int = 1
+    # control steps per episode; episodes end on this time limit, reported as `truncated`
+    max_episode_steps: int = 1000
+    # physics steps per control step (1/120 s each: 60 Hz control)
+    substeps: int = 2
+    # end an episode with `terminated` when the torso falls below the robot's fall height
+    terminate_on_fall: bool = False
+    # uniform noise on joint angles (rad) and Gaussian noise on velocities at reset
+    reset_noise_scale: float = 0.1
+    # the walk target is this far along +x (m)
+    target_distance: float = 1000.0
+    # MuJoCo threads (0: one per core)
+    nthread: int = 0
+    # torch device for observations and rewards (physics stays on the CPU)
+    device: str = "cpu"
+    # another MJCF file for the robot (same joints and actuators as its constants module)
+    xml_path: str | None = None
+    # fuse observation and reward maths with torch.compile (~25 s once per process; ~5x less overhead)
+    compile: bool = False
+
+    def __post_init__(self) -> None:
+        if self.robot not in TRAINABLE_ROBOTS:
+            raise ValueError(f"unknown robot {self.robot!r}; choose one of {', '.join(TRAINABLE_ROBOTS)}")
+        for name in ("num_envs", "max_episode_steps", "substeps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.nthread < 0:
+            raise ValueError(f"nthread must be >= 0, got {self.nthread}")
+
+
+class BatchedMujocoEnv(EnvBase):
+    """N worlds of one robot and one behaviour, batch_size=[N], float32 tensors."""
+
+    def __init__(self, cfg: EnvConfig, behavior: R.BehaviorConfig, seed: int = 0):
+        super().__init__(device=torch.device(cfg.device), batch_size=torch.Size([cfg.num_envs]))
+        self.cfg = cfg
+        self.behavior = behavior
+        self.robot: RobotModel = (
+            robot_model(cfg.robot) if cfg.xml_path is None else compile_model(cfg.robot, cfg.xml_path)
+        )
+        m = self.robot.model
+        self._nq, self._nv, self._nu = m.nq, m.nv, m.nu
+        self.num_envs = n = cfg.num_envs
+        self.physics_dt = float(m.opt.timestep)
+        self.control_dt = self.physics_dt * cfg.substeps
+        self.fall_height = float(self.robot.constants.FALL_HEIGHT)
+        self._params = behavior.params
+        self._nthread = cfg.nthread or os.cpu_count() or 1
+        self._nthread = max(1, min(self._nthread, n))
+        self._datas = [mujoco.MjData(m) for _ in range(self._nthread)]
+        self._pool = mj_rollout.Rollout(nthread=self._nthread) if self._nthread > 1 else None
+        if self._pool is not None:
+            self._pool.__enter__()
+        # physics buffers (float64, what mujoco.rollout reads and writes)
+        self._template = np.zeros(self.robot.nstate)
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, m.key(self.robot.constants.HOME_KEYFRAME).id)
+        mujoco.mj_getState(m, d, self._template, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self._state = np.tile(self._template, (n, 1))
+        self._ctrl = np.zeros((n, cfg.substeps, self._nu))
+        self._out = np.zeros((n, cfg.substeps, self.robot.nstate))
+        self._out_sens = np.zeros((n, cfg.substeps, m.nsensordata))
+        # solver warm start from zero at every control step, so results never depend on thread scheduling
+        self._warmstart = np.zeros((n, self._nv))
+        self._models = [m] * n
+        self._qpos_slice = slice(1, 1 + self._nq)
+        self._qvel_slice = slice(1 + self._nq, 1 + self._nq + self._nv)
+        dev = self.device
+        f32 = torch.float32
+        self._joint_qpos_idx = torch.as_tensor(self.robot.qpos_adr, device=dev)
+        self._joint_dof_idx = torch.as_tensor(self.robot.dof_adr, device=dev)
+        self._joint_lower = torch.as_tensor(self.robot.joint_lower, dtype=f32, device=dev)
+        self._joint_upper = torch.as_tensor(self.robot.joint_upper, dtype=f32, device=dev)
+        self._target_xy = torch.tensor([cfg.target_distance, 0.0], dtype=f32, device=dev)
+        self._action = torch.zeros(n, self._nu, dtype=f32, device=dev)
+        self._prev_action = torch.zeros_like(self._action)
+        self._potential = torch.zeros(n, dtype=f32, device=dev)
+        self._streak = torch.zeros(n, dtype=torch.int64, device=dev)
+        self._steps = torch.zeros(n, dtype=torch.int64, device=dev)
+        self._rng = np.random.default_rng(seed)
+        self._make_specs()
+        self._term_names = tuple(behavior.weights)
+        self._compute_fn = torch.compile(self._compute, dynamic=False) if cfg.compile else self._compute
+        self.set_seed(seed)
+
+    # ----------------------------------------------------------------- specs
+    def _make_specs(self) -> None:
+        n, j, dev = self.num_envs, self.robot.num_joints, self.device
+        terms = {k: Unbounded(shape=(n, 1), dtype=torch.float32, device=dev) for k in self.behavior.weights}
+        self.observation_spec = Composite(
+            observation=Unbounded(shape=(n, self.robot.obs_dim), dtype=torch.float32, device=dev),
+            joint_pos=Unbounded(shape=(n, j), dtype=torch.float32, device=dev),
+            step_count=Unbounded(shape=(n, 1), dtype=torch.int64, device=dev),
+            reward_terms=Composite(terms, shape=(n,), device=dev),
+            shape=(n,),
+            device=dev,
+        )
+        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, self._nu), dtype=torch.float32, device=dev)
+        self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=dev)
+        self.done_spec = Composite(
+            done=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            terminated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            truncated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            shape=(n,),
+            device=dev,
+        )
+
+    # ----------------------------------------------------------------- state
+    def _qpos_qvel(self) -> tuple[torch.Tensor, torch.Tensor]:
+        st = torch.from_numpy(self._state).to(device=self.device, dtype=torch.float32)
+        return st[:, self._qpos_slice], st[:, self._qvel_slice]
+
+    def _body_state(self, qpos: torch.Tensor, qvel: torch.Tensor, prev_potential: torch.Tensor) -> S.BodyState:
+        return S.body_state(
+            qpos,
+            qvel,
+            joint_qpos_idx=self._joint_qpos_idx,
+            joint_dof_idx=self._joint_dof_idx,
+            joint_lower=self._joint_lower,
+            joint_upper=self._joint_upper,
+            action=self._action,
+            prev_action=self._prev_action,
+            prev_potential=prev_potential,
+            yaw_streak_s=self._streak.to(torch.float32) * self.control_dt,
+            target_xy=self._target_xy,
+            physics_dt=self.physics_dt,
+            fall_height=self.fall_height,
+        )
+
+    def _sample_initial_states(self, idx: np.ndarray) -> None:
+        """Home pose plus noise for the worlds in `idx` (joint angles stay inside their ranges)."""
+        k = len(idx)
+        scale = self.cfg.reset_noise_scale
+        st = np.tile(self._template, (k, 1))
+        qpos = st[:, self._qpos_slice]
+        qvel = st[:, self._qvel_slice]
+        adr = self.robot.qpos_adr
+        noisy = qpos[:, adr] + self._rng.uniform(-scale, scale, size=(k, len(adr)))
+        qpos[:, adr] = np.clip(noisy, self.robot.joint_lower, self.robot.joint_upper)
+        qvel[:] = scale * self._rng.standard_normal(size=qvel.shape)
+        self._state[idx] = st
+
+    # ----------------------------------------------------------------- EnvBase API
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        n = self.num_envs
+        mask = None
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(n).to(torch.bool)
+        idx_t = torch.arange(n, device=self.device) if mask is None else mask.nonzero().squeeze(-1)
+        idx = idx_t.cpu().numpy()
+        if len(idx):
+            self._sample_initial_states(idx)
+            self._action[idx_t] = 0.0
+            self._prev_action[idx_t] = 0.0
+            self._streak[idx_t] = 0
+            self._steps[idx_t] = 0
+        qpos, qvel = self._qpos_qvel()
+        pos_xy = qpos[:, 0:2]
+        self._potential[idx_t] = S.potential(pos_xy[idx_t], self._target_xy, self.physics_dt)
+        s = self._body_state(qpos, qvel, self._potential)
+        zeros = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
+        return TensorDict(
+            {
+                "observation": S.observation(s),
+                "joint_pos": s.joint_pos,
+                "step_count": self._steps[:, None].clone(),
+                "reward_terms": TensorDict(
+                    {k: torch.zeros(n, 1, device=self.device) for k in self._term_names}, batch_size=[n]
+                ),
+                "done": zeros,
+                "terminated": zeros.clone(),
+                "truncated": zeros.clone(),
+            },
+            batch_size=[n],
+            device=self.device,
+        )
+
+    def _check_action(self, action: torch.Tensor) -> torch.Tensor:
+        expected = (self.num_envs, self._nu)
+        if tuple(action.shape) != expected:
+            raise ValueError(
+                f"action has shape {tuple(action.shape)}, but robot {self.cfg.robot!r} with num_envs="
+                f"{self.num_envs} takes actions of shape {expected}"
+            )
+        action = action.to(device=self.device, dtype=torch.float32)
+        finite = torch.isfinite(action).all(-1)
+        if not bool(finite.all()):
+            bad = (~finite).nonzero().squeeze(-1).tolist()
+            raise ValueError(f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}")
+        return action.clamp(-1.0, 1.0)
+
+    def _compute(
+        self,
+        state: torch.Tensor,
+        action: torch.Tensor,
+        prev_action: torch.Tensor,
+        prev_potential: torch.Tensor,
+        streak: torch.Tensor,
+        steps: torch.Tensor,
+    ) -> tuple[torch.Tensor, ...]:
+        """Observation, rewards and flags from the physics state after a step (pure torch, compilable)."""
+        qpos = state[:, self._qpos_slice]
+        qvel = state[:, self._qvel_slice]
+        streak = R.update_streak(streak, qvel[:, 3:6], self._params)
+        s = S.body_state(
+            qpos,
+            qvel,
+            joint_qpos_idx=self._joint_qpos_idx,
+            joint_dof_idx=self._joint_dof_idx,
+            joint_lower=self._joint_lower,
+            joint_upper=self._joint_upper,
+            action=action,
+            prev_action=prev_action,
+            prev_potential=prev_potential,
+            yaw_streak_s=streak.to(torch.float32) * self.control_dt,
+            target_xy=self._target_xy,
+            physics_dt=self.physics_dt,
+            fall_height=self.fall_height,
+        )
+        terms = torch.stack(tuple(R.reward_terms(s, self.behavior).values()), dim=-1)
+        reward = terms.sum(-1)
+        steps = steps + 1
+        truncated = steps >= self.cfg.max_episode_steps
+        if self.cfg.terminate_on_fall:
+            terminated = s.fallen
+            reward = torch.where(terminated, torch.full_like(reward, self.behavior.fall_reward), reward)
+        else:
+            terminated = torch.zeros_like(truncated)
+        return S.observation(s), s.joint_pos, terms, reward, s.potential, streak, steps, terminated, truncated
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = self._check_action(tensordict.get("action"))
+        self._ctrl[:] = action.cpu().numpy()[:, None, :]
+        self._physics_step()
+        np.copyto(self._state, self._out[:, -1])
+        state = torch.from_numpy(self._state).to(device=self.device, dtype=torch.float32)
+        obs, joint_pos, terms, reward, potential, streak, steps, terminated, truncated = self._compute_fn(
+            state, action, self._action, self._potential, self._streak, self._steps
+        )
+        # in-place updates: EnvBase is an nn.Module, whose attribute assignment is slow
+        self._prev_action.copy_(self._action)
+        self._action.copy_(action)
+        self._potential.copy_(potential)
+        self._streak.copy_(streak)
+        self._steps.copy_(steps)
+        n = self.num_envs
+        terms_td = TensorDict._new_unsafe(
+            {k: terms[:, i : i + 1] for i, k in enumerate(self._term_names)}, batch_size=self.batch_size
+        )
+        return TensorDict._new_unsafe(
+            {
+                "observation": obs,
+                "joint_pos": joint_pos,
+                "step_count": steps[:, None],
+                "reward_terms": terms_td,
+                "reward": reward[:, None],
+                "done": (terminated | truncated)[:, None],
+                "terminated": terminated[:, None],
+                "truncated": truncated[:, None],
+            },
+            batch_size=torch.Size([n]),
+            device=self.device,
+        )
+
+    def _physics_step(self) -> None:
+        """Advance every world by `substeps` physics steps under the controls in `self._ctrl`."""
+        if self._pool is not None:
+            # the fast path: shapes are fixed at construction, so MuJoCo's checks and allocations are skipped
+            self._pool.rollout(
+                self._models,
+                self._datas,
+                self._state,
+                self._ctrl,
+                skip_checks=True,
+                nstep=self.cfg.substeps,
+                initial_warmstart=self._warmstart,
+                state=self._out,
+                sensordata=self._out_sens,
+            )
+        else:
+            mj_rollout.rollout(
+                self._models,
+                self._datas,
+                self._state,
+                self._ctrl,
+                skip_checks=True,
+                nstep=self.cfg.substeps,
+                initial_warmstart=self._warmstart,
+                state=self._out,
+                sensordata=self._out_sens,
+            )
+
+    def _set_seed(self, seed: int | None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        if getattr(self, "_pool", None) is not None:
+            self._pool.__exit__(None, None, None)
+            self._pool = None
+        super().close(raise_if_closed=raise_if_closed)
+
+    # ----------------------------------------------------------------- helpers
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.robot.joint_names
+
+
+ENV_KEYS = {f.name for f in fields(EnvConfig)} - {"robot", "num_envs"}
+BEHAVIOR_KEYS = {f.name for f in fields(R.BehaviorConfig)} - {"name"}

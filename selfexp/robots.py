@@ -1,0 +1,112 @@
+"""Robot models: a robot's compiled MJCF plus the index maps the batched environment needs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+
+import mujoco
+import numpy as np
+
+import robot_assets
+
+# robots the training environment can drive (quadruped_hw is a check model for tapes, not trained)
+TRAINABLE_ROBOTS = ("quadruped", "hexapod")
+
+class RobotModelError(ValueError):
+    """A robot model that does not compile or does not match its constants module."""
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """A compiled robot with the addresses the batched environment needs."""
+
+    name: str
+    constants: ModuleType
+    model: mujoco.MjModel
+    joint_names: tuple[str, ...]
+    qpos_adr: np.ndarray  # actuated joints' qpos addresses, action order
+    dof_adr: np.ndarray  # actuated joints' dof addresses, action order
+    joint_lower: np.ndarray
+    joint_upper: np.ndarray
+    home_qpos: np.ndarray
+    nstate: int
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def obs_dim(self) -> int:
+        return 12 + 3 * self.num_joints
+
+
+def compile_model(robot: str, xml_path: str | Path | None = None) -> RobotModel:
+    """Compile a robot's MJCF (or `xml_path`) and check its actuators against the constants module."""
+    if robot not in robot_assets.ROBOTS:
+        raise RobotModelError(f"unknown robot {robot!r}; choose one of {', '.join(robot_assets.ROBOTS)}")
+    C = robot_assets.constants(robot)
+    path = Path(xml_path) if xml_path is not None else C.XML_PATH
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except Exception as exc:
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RobotModelError(f"robot {robot!r}: model file {path} failed to compile: {msg}") from None
+    actuators = tuple(model.actuator(i).name for i in range(model.nu))
+    if actuators != tuple(C.ACTUATOR_NAMES):
+        raise RobotModelError(
+            f"robot {robot!r}: actuators {actuators} do not match the constants' order {tuple(C.ACTUATOR_NAMES)}"
+        )
+    qpos_adr, dof_adr = [], []
+    for i in range(model.nu):
+        jid = model.actuator_trnid[i, 0]
+        if model.joint(jid).name != C.JOINT_NAMES[i]:
+            raise RobotModelError(f"robot {robot!r}: actuator {actuators[i]} drives joint {model.joint(jid).name}")
+        qpos_adr.append(model.jnt_qposadr[jid])
+        dof_adr.append(model.jnt_dofadr[jid])
+    jids = [model.joint(n).id for n in C.JOINT_NAMES]
+    lower = model.jnt_range[jids, 0].copy()
+    upper = model.jnt_range[jids, 1].copy()
+    key = model.key(C.HOME_KEYFRAME).id
+    return RobotModel(
+        name=robot,
+        constants=C,
+        model=model,
+        joint_names=tuple(C.JOINT_NAMES),
+        qpos_adr=np.asarray(qpos_adr),
+        dof_adr=np.asarray(dof_adr),
+        joint_lower=lower,
+        joint_upper=upper,
+        home_qpos=model.key_qpos[key].copy(),
+        nstate=mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS),
+    )
+
+
+@cache
+def robot_model(robot: str) -> RobotModel:
+    """Cached `compile_model` for the bundled model files."""
+    return compile_model(robot)
+
+
+def observation_layout(num_joints: int) -> list[dict]:
+    """Names and index ranges of the observation vector (the authors' IsaacLab Ant layout)."""
+    parts = [
+        ("torso_z", 1),
+        ("torso_linvel_body", 3),
+        ("torso_angvel_body", 3),
+        ("yaw", 1),
+        ("roll", 1),
+        ("angle_to_target", 1),
+        ("up_proj", 1),
+        ("heading_proj", 1),
+        ("joint_pos_normalised", num_joints),
+        ("joint_vel_scaled", num_joints),
+        ("previous_action", num_joints),
+    ]
+    out, start = [], 0
+    for name, size in parts:
+        out.append({"name": name, "start": start, "stop": start + size})
+        start += size
+    return out

@@ -1,0 +1,50 @@
+"""Glue between the Hydra app (launch/train.py) and the library: config conversion and run placement."""
+
+from __future__ import annotations
+
+import sys
+
+from omegaconf import DictConfig, OmegaConf
+
+from selfexp.config import TrainConfig
+
+
+def to_train_config(cfg: DictConfig) -> TrainConfig:
+    """Convert the composed config to dataclasses, turning a bad value into a one-line error."""
+    try:
+        out = OmegaConf.to_object(cfg)
+    except Exception as exc:  # omegaconf wraps the dataclass' ValueError in its own error type
+        msg = str(exc).strip().splitlines()[0]
+        raise SystemExit(f"selfexp: invalid config: {msg}") from None
+    assert isinstance(out, TrainConfig)
+    return out
+
+
+def train(cfg: DictConfig) -> dict:
+    """Run the training job in Hydra's output directory (the run directory)."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    from selfexp.training.runner import CurriculumRunner
+
+    tc = to_train_config(cfg)
+    hc = HydraConfig.get()
+    run_dir = hc.runtime.output_dir
+    group = None
+    if hc.mode == RunMode.MULTIRUN:
+        from pathlib import Path
+
+        group = Path(hc.sweep.dir).name
+    try:
+        return CurriculumRunner(tc, run_dir, group=group).run()
+    except KeyboardInterrupt:
+        print(f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})",
+              file=sys.stderr)
+        raise SystemExit(130) from None
+    except ValueError as exc:
+        from selfexp.rundir import RunDirError
+        from selfexp.training.runner import RunConfigMismatch
+
+        if isinstance(exc, (RunDirError, RunConfigMismatch)):
+            raise SystemExit(f"selfexp: {exc}") from None
+        raise

@@ -1,0 +1,82 @@
+"""The plateau rule of the paper's S9: two consecutive episode-return windows, minimum return,
+relative change of the means, and a standard-deviation safeguard."""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlateauStats:
+    """The statistics of the last check (NaN while the windows are not full)."""
+
+    full: bool
+    mu_prev: float
+    mu_recent: float
+    sigma: float
+    rel_change: float
+    min_return_ok: bool
+    rel_change_ok: bool
+    std_ok: bool
+
+    @property
+    def plateaued(self) -> bool:
+        return self.full and self.min_return_ok and self.rel_change_ok and self.std_ok
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["plateaued"] = self.plateaued
+        return d
+
+
+class PlateauDetector:
+    """Keeps the last 2 x `window` episode returns of a phase and decides whether they plateaued."""
+
+    def __init__(self, window: int, min_return: float, rel_change: float, std_coeff: float, eps: float = 1e-8):
+        if window < 1:
+            raise ValueError(f"plateau window must be >= 1 episode, got {window}")
+        self.window = window
+        self.min_return = min_return
+        self.rel_change = rel_change
+        self.std_coeff = std_coeff
+        self.eps = eps
+        self._returns: deque[float] = deque(maxlen=2 * window)
+        self.episodes = 0
+
+    def add(self, returns: Iterable[float]) -> None:
+        for r in returns:
+            self._returns.append(float(r))
+            self.episodes += 1
+
+    def stats(self) -> PlateauStats:
+        nan = float("nan")
+        if len(self._returns) < 2 * self.window:
+            recent = np.asarray(self._returns)[-self.window :]
+            mu = float(recent.mean()) if len(recent) else nan
+            return PlateauStats(False, nan, mu, nan, nan, False, False, False)
+        arr = np.asarray(self._returns)
+        prev, recent = arr[: self.window], arr[self.window :]
+        mu_prev, mu_recent = float(prev.mean()), float(recent.mean())
+        sigma = float(arr.std())  # over both windows, ddof 0
+        delta = abs(mu_recent - mu_prev)
+        rel = delta / (abs(mu_prev) + self.eps)
+        return PlateauStats(
+            full=True,
+            mu_prev=mu_prev,
+            mu_recent=mu_recent,
+            sigma=sigma,
+            rel_change=rel,
+            min_return_ok=mu_recent >= self.min_return,
+            rel_change_ok=rel <= self.rel_change,
+            std_ok=delta <= self.std_coeff * sigma,
+        )
+
+    def recent_mean(self) -> float:
+        """Mean of the most recent window (or of what there is): the value pass/fail is judged on."""
+        if not self._returns:
+            return float("nan")
+        return float(np.mean(np.asarray(self._returns)[-self.window :]))

@@ -1,0 +1,197 @@
+"""SAC from TorchRL's parts: tanh-Gaussian ProbabilisticActor over selfexp's PolicyNet, two Q-nets,
+SACLoss, SoftUpdate, Adam optimisers and a fresh TensorDictReplayBuffer per phase."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers.samplers import RandomSampler
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import SACLoss, SoftUpdate
+
+from selfexp.config import NetworkConfig, SACConfig
+from selfexp.policy import ACTIVATIONS, NetworkSpec, PolicyNet
+
+
+class NonFiniteLoss(RuntimeError):
+    """A SAC loss became NaN or infinite: the phase attempt stops and counts as failed."""
+
+
+def network_spec(net: NetworkConfig, obs_dim: int, act_dim: int) -> NetworkSpec:
+    return NetworkSpec(
+        obs_dim=obs_dim,
+        act_dim=act_dim,
+        depth=net.depth,
+        width=net.width,
+        activation=net.activation,
+        layernorm_tanh_first=net.layernorm_tanh_first,
+    )
+
+
+def make_actor(spec: NetworkSpec, action_spec, device: torch.device) -> ProbabilisticActor:
+    """The tanh-Gaussian actor; `actor.module[0].module` is the plain PolicyNet that checkpoints hold."""
+    net = PolicyNet(spec).to(device)
+    module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
+    low = torch.as_tensor(action_spec.space.low, device=device).reshape(-1, spec.act_dim)[0]
+    high = torch.as_tensor(action_spec.space.high, device=device).reshape(-1, spec.act_dim)[0]
+    return ProbabilisticActor(
+        module,
+        in_keys=["loc", "scale"],
+        spec=action_spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": low, "high": high},
+        return_log_prob=False,
+    )
+
+
+def policy_net(actor: ProbabilisticActor) -> PolicyNet:
+    """The PolicyNet inside a ProbabilisticActor made by make_actor."""
+    net = actor.module[0].module
+    assert isinstance(net, PolicyNet)
+    return net
+
+
+def make_qvalue(net: NetworkConfig, obs_dim: int, act_dim: int, device: torch.device) -> ValueOperator:
+    """One Q-net template (SACLoss makes the two independent copies and their targets)."""
+    mlp = MLP(
+        in_features=obs_dim + act_dim,
+        out_features=1,
+        num_cells=[net.width] * net.depth,
+        activation_class=ACTIVATIONS[net.activation],
+        device=device,
+    )
+    return ValueOperator(mlp, in_keys=["observation", "action"])
+
+
+@dataclass
+class SACAgent:
+    """Everything one phase attempt trains: loss module (actor, Q-nets, targets, alpha) and optimisers."""
+
+    actor: ProbabilisticActor
+    loss: SACLoss
+    target_updater: SoftUpdate
+    optim_actor: torch.optim.Optimizer
+    optim_critic: torch.optim.Optimizer
+    optim_alpha: torch.optim.Optimizer
+    grad_clip: float
+
+    @property
+    def policy(self) -> PolicyNet:
+        return policy_net(self.actor)
+
+    def update(self, batch: TensorDict) -> dict[str, torch.Tensor]:
+        """One SAC update (critic, actor, temperature, Polyak target); raises NonFiniteLoss on NaN."""
+        out = self.loss(batch)
+        loss_q, loss_pi, loss_alpha = out["loss_qvalue"], out["loss_actor"], out["loss_alpha"]
+        total = loss_q + loss_pi + loss_alpha
+        if not torch.isfinite(total):
+            raise NonFiniteLoss(
+                f"non-finite SAC loss (q={float(loss_q):.3g}, actor={float(loss_pi):.3g}, "
+                f"alpha={float(loss_alpha):.3g})"
+            )
+        for opt in (self.optim_actor, self.optim_critic, self.optim_alpha):
+            opt.zero_grad(set_to_none=True)
+        total.backward()
+        if self.grad_clip > 0:
+            nn.utils.clip_grad_norm_(self.loss.actor_network_params.values(True, True), self.grad_clip)
+            nn.utils.clip_grad_norm_(self.loss.qvalue_network_params.values(True, True), self.grad_clip)
+        self.optim_actor.step()
+        self.optim_critic.step()
+        self.optim_alpha.step()
+        self.target_updater.step()
+        return {
+            "loss_qvalue": loss_q.detach(),
+            "loss_actor": loss_pi.detach(),
+            "loss_alpha": loss_alpha.detach(),
+            "alpha": out["alpha"].detach(),
+            "entropy": out["entropy"].detach(),
+        }
+
+    # --------------------------------------------------------------- carrying weights between phases
+    def actor_state(self) -> dict[str, torch.Tensor]:
+        return {k: v.detach().clone() for k, v in self.policy.state_dict().items()}
+
+    def critic_state(self) -> dict[str, torch.Tensor]:
+        """Q-nets, target Q-nets and log_alpha as a flat dict (safetensors keys)."""
+        out = {}
+        for prefix, params in (
+            ("qvalue.", self.loss.qvalue_network_params),
+            ("target_qvalue.", self.loss.target_qvalue_network_params),
+        ):
+            for k, v in params.flatten_keys(".").items():
+                out[prefix + k] = v.detach().clone()
+        out["log_alpha"] = self.loss.log_alpha.detach().clone().reshape(1)
+        return out
+
+    def load_actor_state(self, state: Mapping[str, torch.Tensor]) -> None:
+        self.policy.load_state_dict(state, strict=True)
+
+    def load_critic_state(self, state: Mapping[str, torch.Tensor]) -> None:
+        """Load Q-nets and targets (log_alpha stays fresh, as the authors reset it every phase)."""
+        for prefix, params in (
+            ("qvalue.", self.loss.qvalue_network_params),
+            ("target_qvalue.", self.loss.target_qvalue_network_params),
+        ):
+            flat = params.flatten_keys(".")
+            for k in flat.keys():
+                flat[k].data.copy_(state[prefix + k])
+
+
+def make_agent(
+    net_cfg: NetworkConfig,
+    sac: SACConfig,
+    spec: NetworkSpec,
+    action_spec,
+    device: torch.device,
+) -> SACAgent:
+    """A fresh SAC agent: new actor, Q-nets, temperature and optimisers."""
+    actor = make_actor(spec, action_spec, device)
+    qvalue = make_qvalue(net_cfg, spec.obs_dim, spec.act_dim, device)
+    # initialise lazy shapes with one forward pass
+    fake = TensorDict(
+        {
+            "observation": torch.zeros(2, spec.obs_dim, device=device),
+            "action": torch.zeros(2, spec.act_dim, device=device),
+        },
+        batch_size=[2],
+    )
+    qvalue(fake)
+    loss = SACLoss(
+        actor_network=actor,
+        qvalue_network=qvalue,
+        num_qvalue_nets=2,
+        loss_function="l2",
+        alpha_init=sac.alpha_init,
+        target_entropy=sac.target_entropy if sac.target_entropy is not None else -float(spec.act_dim),
+        action_spec=action_spec,
+        delay_actor=False,
+        delay_qvalue=True,
+    )
+    loss.make_value_estimator(gamma=sac.gamma)
+    updater = SoftUpdate(loss, tau=sac.target_tau)
+    actor_params = list(loss.actor_network_params.flatten_keys().values())
+    critic_params = list(loss.qvalue_network_params.flatten_keys().values())
+    return SACAgent(
+        actor=actor,
+        loss=loss,
+        target_updater=updater,
+        optim_actor=torch.optim.Adam(actor_params, lr=sac.actor_lr),
+        optim_critic=torch.optim.Adam(critic_params, lr=sac.critic_lr),
+        optim_alpha=torch.optim.Adam([loss.log_alpha], lr=sac.alpha_lr),
+        grad_clip=sac.grad_clip,
+    )
+
+
+def make_replay_buffer(size: int, batch_size: int, device: torch.device) -> TensorDictReplayBuffer:
+    """A fresh uniform replay buffer for one phase."""
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(size, device=device),
+        sampler=RandomSampler(),
+        batch_size=batch_size,
+    )

@@ -1,0 +1,240 @@
+"""The batched environment: specs, rewards, determinism, resets and errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from selfexp.envs import BEHAVIORS, make_env
+from selfexp.envs import rewards as R
+from selfexp.envs import state as S
+from selfexp.robots import robot_model
+
+OBS_DIM = {"quadruped": 36, "hexapod": 66}
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "hexapod"])
+@pytest.mark.parametrize("behavior", list(BEHAVIORS))
+def test_check_env_specs_for_every_robot_and_behavior(robot, behavior):
+    env = make_env(robot, behavior, num_envs=3, seed=1, max_episode_steps=10)
+    check_env_specs(env)
+    td = env.reset()
+    assert td["observation"].shape == (3, OBS_DIM[robot])
+    assert td["observation"].dtype == torch.float32
+    assert env.action_spec.shape == (3, robot_model(robot).num_joints)
+    env.close()
+
+
+def _state(robot="quadruped", *, linvel=(0, 0, 0), angvel=(0, 0, 0), action=None, prev_action=None, n=1):
+    """A BodyState of the home pose moving with the given torso velocities."""
+    r = robot_model(robot)
+    qpos = torch.tensor(r.home_qpos, dtype=torch.float32).repeat(n, 1)
+    qvel = torch.zeros(n, r.model.nv)
+    qvel[:, 0:3] = torch.tensor(linvel, dtype=torch.float32)
+    qvel[:, 3:6] = torch.tensor(angvel, dtype=torch.float32)
+    j = r.num_joints
+    a = torch.zeros(n, j) if action is None else action
+    pa = torch.zeros(n, j) if prev_action is None else prev_action
+    dt = 1 / 120
+    target = torch.tensor([1000.0, 0.0])
+    # the previous potential is where the torso was one control step ago at this velocity
+    prev_pos = qpos[:, 0:2] - qvel[:, 0:2] * (2 * dt)
+    return S.body_state(
+        qpos,
+        qvel,
+        joint_qpos_idx=torch.as_tensor(r.qpos_adr),
+        joint_dof_idx=torch.as_tensor(r.dof_adr),
+        joint_lower=torch.as_tensor(r.joint_lower, dtype=torch.float32),
+        joint_upper=torch.as_tensor(r.joint_upper, dtype=torch.float32),
+        action=a,
+        prev_action=pa,
+        prev_potential=S.potential(prev_pos, target, dt),
+        yaw_streak_s=torch.zeros(n),
+        target_xy=target,
+        physics_dt=dt,
+        fall_height=0.31,
+    )
+
+
+def _reward(s, behavior, **kw):
+    cfg = R.behavior(behavior)
+    if kw:
+        import dataclasses
+
+        cfg = dataclasses.replace(cfg, **kw)
+    return float(sum(R.reward_terms(s, cfg).values()))
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "hexapod"])
+def test_forward_velocity_raises_walk(robot):
+    still = _reward(_state(robot), "walk")
+    forward = _reward(_state(robot, linvel=(1.0, 0, 0)), "walk")
+    backward = _reward(_state(robot, linvel=(-1.0, 0, 0)), "walk")
+    assert backward < still < forward
+    # the progress term is 2 x forward speed (potential over the 1/120 s physics step, 60 Hz control)
+    terms = R.reward_terms(_state(robot, linvel=(1.0, 0, 0)), R.behavior("walk"))
+    assert float(terms["progress"]) == pytest.approx(2.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_yaw_in_the_chosen_direction_raises_wiggle_and_the_opposite_lowers_it(direction):
+    still = _reward(_state(), "wiggle", direction=direction)
+    chosen = _reward(_state(angvel=(0, 0, 1.5 * direction)), "wiggle", direction=direction)
+    opposite = _reward(_state(angvel=(0, 0, -1.5 * direction)), "wiggle", direction=direction)
+    assert opposite < still < chosen
+    # drifting sideways costs
+    assert _reward(_state(linvel=(0, 0.5, 0)), "wiggle") < still
+
+
+def test_upward_velocity_raises_bob():
+    still = _reward(_state(), "bob")
+    assert _reward(_state(linvel=(0, 0, 0.5)), "bob") > still
+    assert _reward(_state(linvel=(0, 0, -0.5)), "bob") == pytest.approx(still)
+    assert _reward(_state(linvel=(0.5, 0, 0)), "bob") < still
+
+
+@pytest.mark.parametrize("behavior", list(BEHAVIORS))
+def test_a_jerky_action_lowers_every_behavior(behavior):
+    j = robot_model("quadruped").num_joints
+    smooth = torch.full((1, j), 0.3)
+    jerky_prev = -smooth
+    steady = _reward(_state(action=smooth, prev_action=smooth), behavior)
+    jerky = _reward(_state(action=smooth, prev_action=jerky_prev), behavior)
+    if behavior == "walk":
+        # walk has no jerk term; IsaacLab's Ant penalises torque and energy instead
+        assert _reward(_state(action=smooth), behavior) < _reward(_state(), behavior)
+    else:
+        assert jerky < steady
+
+
+def test_streak_counts_clean_wiggle_and_resets_on_backward_yaw():
+    p = R.behavior("wiggle").params
+    streak = torch.zeros(3, dtype=torch.int64)
+    w = torch.tensor([[0, 0, 0.5], [0, 0, 0.05], [0, 0, -0.5]])
+    streak = R.update_streak(streak + 4, w, p)
+    assert streak.tolist() == [5, 4, 0]
+
+
+def test_env_step_reports_each_term_and_they_sum_to_the_reward():
+    env = make_env("quadruped", "wiggle", num_envs=4, seed=0)
+    td = env.reset()
+    td["action"] = env.action_spec.rand()
+    out = env.step(td)["next"]
+    terms = out["reward_terms"]
+    assert set(terms.keys()) == set(R.behavior("wiggle").weights)
+    total = sum(terms[k] for k in terms.keys())
+    torch.testing.assert_close(total, out["reward"])
+
+
+def test_scripted_motion_in_physics_moves_rewards_the_right_way():
+    """A torso pushed forward earns more walk reward than one at rest, in the real physics."""
+    env = make_env("quadruped", "walk", num_envs=2, seed=0, reset_noise_scale=0.0)
+    td = env.reset()
+    qvel = env._qvel_slice
+    env._state[0, qvel.start] = 1.5  # world x velocity of world 0
+    td["action"] = torch.zeros(2, 8)
+    r = env.step(td)["next", "reward"].squeeze(-1)
+    assert r[0] > r[1]
+
+
+def _run(seed, steps=30, n=8):
+    env = make_env("quadruped", "walk", num_envs=n, seed=seed, max_episode_steps=12)
+    torch.manual_seed(123)
+    actions = torch.rand(steps, n, 8) * 2 - 1
+    td = env.reset()
+    obs = []
+    for t in range(steps):
+        td["action"] = actions[t]
+        td, td = env.step_and_maybe_reset(td)
+        obs.append(td["observation"].clone())
+    env.close()
+    return torch.stack(obs)
+
+
+def test_identical_seeds_give_identical_results_and_different_seeds_differ():
+    a, b, c = _run(3), _run(3), _run(4)
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert not torch.equal(a, c)
+
+
+def test_finished_worlds_reset_automatically_and_report_truncation_not_termination():
+    env = make_env("quadruped", "bob", num_envs=3, seed=0, max_episode_steps=5)
+    roll = env.rollout(12, break_when_any_done=False)
+    steps = roll["next", "step_count"].squeeze(-1)
+    assert steps[:, :7].tolist()[0] == [1, 2, 3, 4, 5, 1, 2]
+    assert roll["next", "truncated"].squeeze(-1)[:, 4].all()
+    assert not roll["next", "terminated"].any()
+    assert (roll["next", "done"] == roll["next", "truncated"]).all()
+    # after the reset the torso is back near its start
+    assert roll["observation"][:, 5, 0].sub(robot_model("quadruped").home_qpos[2]).abs().max() < 0.05
+
+
+def test_fall_termination_is_an_option():
+    """With terminate_on_fall a torso below the fall height ends the episode as `terminated`."""
+    for flag in (True, False):
+        env = make_env("quadruped", "walk", num_envs=2, seed=0, terminate_on_fall=flag)
+        env.reset()
+        state = torch.from_numpy(env._state).float()
+        state[0, 1 + 2] = 0.2  # world 0's torso below the quadruped's 0.31 m fall height
+        a = torch.zeros(2, 8)
+        *_, reward, _pot, _streak, _steps, terminated, truncated = env._compute(
+            state, a, a, env._potential, env._streak, env._steps
+        )
+        assert terminated.tolist() == ([True, False] if flag else [False, False])
+        assert not truncated.any()
+        if flag:
+            assert reward[0] == -2.0 and reward[1] != -2.0
+
+
+def test_observation_layout_matches_the_authors_ant():
+    env = make_env("quadruped", "walk", num_envs=1, seed=0, reset_noise_scale=0.0)
+    obs = env.reset()["observation"][0]
+    r = robot_model("quadruped")
+    assert obs[0] == pytest.approx(r.home_qpos[2], abs=1e-6)  # torso z
+    assert obs[10] == pytest.approx(1.0, abs=1e-6)  # up projection of an upright torso
+    assert obs[11] == pytest.approx(1.0, abs=1e-6)  # heading straight at the +x target
+    q = torch.tensor(r.home_qpos[r.qpos_adr], dtype=torch.float32)
+    lo, hi = torch.tensor(r.joint_lower), torch.tensor(r.joint_upper)
+    torch.testing.assert_close(obs[12:20], ((2 * q - hi - lo) / (hi - lo)).float())
+    assert torch.count_nonzero(obs[28:36]) == 0  # no previous action after a reset
+
+
+def test_bad_inputs_give_one_line_errors_naming_the_problem():
+    with pytest.raises(ValueError, match=r"unknown robot 'hexapd'; choose one of quadruped, hexapod"):
+        make_env("hexapd", "walk")
+    with pytest.raises(ValueError, match=r"unknown behavior 'jump'; choose one of walk, wiggle, bob"):
+        make_env("quadruped", "jump")
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['num_env'\]"):
+        make_env("quadruped", "walk", num_env=4)
+    env = make_env("quadruped", "walk", num_envs=2)
+    td = env.reset()
+    td["action"] = torch.zeros(2, 7)
+    with pytest.raises(ValueError, match=r"action has shape \(2, 7\).*\(2, 8\)"):
+        env.step(td)
+    td["action"] = torch.zeros(2, 8)
+    td["action"][1, 3] = float("nan")
+    with pytest.raises(ValueError, match=r"NaN or inf in world\(s\) \[1\]"):
+        env.step(td)
+
+
+def test_compiled_observations_and_rewards_match_eager():
+    pytest.importorskip("torch._inductor")
+    kw = dict(num_envs=4, seed=5, max_episode_steps=50)
+    eager, comp = make_env("quadruped", "wiggle", **kw), make_env("quadruped", "wiggle", compile=True, **kw)
+    torch.manual_seed(0)
+    a = torch.rand(4, 8) * 2 - 1
+    t1, t2 = eager.reset(), comp.reset()
+    for _ in range(3):
+        t1["action"], t2["action"] = a, a
+        o1, o2 = eager.step(t1)["next"], comp.step(t2)["next"]
+        torch.testing.assert_close(o1["observation"], o2["observation"], rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(o1["reward"], o2["reward"], rtol=1e-5, atol=1e-5)
+        t1, t2 = o1, o2
+
+
+def test_physics_state_is_float64_and_observations_float32():
+    env = make_env("hexapod", "walk", num_envs=2)
+    assert env._state.dtype == np.float64
+    assert env.reset()["observation"].dtype == torch.float32
