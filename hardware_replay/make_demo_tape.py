@@ -1,6 +1,6 @@
 """Regenerate the bundled demo tape (selfexp/data/demo_tape.npz): a 3 s trot at 50 Hz inside quadruped_hw's ranges.
 
-    python hardware_replay/make_demo_tape.py [--out PATH]
+python hardware_replay/make_demo_tape.py [--out PATH]
 """
 
 from __future__ import annotations

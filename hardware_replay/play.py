@@ -1,8 +1,8 @@
 """Record a joint-angle tape from a checkpoint in simulation, or stream one safely to Hiwonder bus servos.
 
-    python hardware_replay/play.py                                   # demo tape on the simulated bus
-    python hardware_replay/play.py tape=T.npz calibration=C.yaml port=/dev/ttyUSB0
-    python hardware_replay/play.py mode=record record.source=runs/<run> record.phase=last
+python hardware_replay/play.py                                   # demo tape on the simulated bus
+python hardware_replay/play.py tape=T.npz calibration=C.yaml port=/dev/ttyUSB0
+python hardware_replay/play.py mode=record record.source=runs/<run> record.phase=last
 """
 
 from __future__ import annotations

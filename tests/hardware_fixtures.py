@@ -33,8 +33,13 @@ def write_calibration(path: Path, cal: Calibration | None = None) -> Path:
 def sine_tape(frames: int = 40, amplitude: float = 0.3, dt: float = 0.02, joints=JOINTS) -> Tape:
     """A smooth tape starting at rest: q0 offset per joint plus a slow sine."""
     t = np.arange(frames) * dt
-    q = np.stack([0.1 * k + amplitude * np.sin(2 * np.pi * 1.0 * t + k) - amplitude * np.sin(k)
-                  for k in range(len(joints))], axis=1)
+    q = np.stack(
+        [
+            0.1 * k + amplitude * np.sin(2 * np.pi * 1.0 * t + k) - amplitude * np.sin(k)
+            for k in range(len(joints))
+        ],
+        axis=1,
+    )
     return Tape(tuple(joints), dt, q, make_meta("test_robot"))
 
 

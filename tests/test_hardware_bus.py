@@ -96,7 +96,12 @@ def test_torque_off_addresses_each_servo_and_broadcasts():
     c = chain()
     SimulatedBus(c).torque_off([1, 2, 3])
     unloads = c.packets(Command.LOAD_OR_UNLOAD_WRITE)
-    assert [(p.servo_id, p.params) for p in unloads] == [(1, b"\0"), (2, b"\0"), (3, b"\0"), (BROADCAST_ID, b"\0")]
+    assert [(p.servo_id, p.params) for p in unloads] == [
+        (1, b"\0"),
+        (2, b"\0"),
+        (3, b"\0"),
+        (BROADCAST_ID, b"\0"),
+    ]
 
 
 def test_serial_loopback_echo_is_not_taken_for_a_reply():

@@ -36,11 +36,18 @@ def commanded_frames(packets: list[Packet]) -> np.ndarray:
 
 def assert_torque_off_last(packets: list[Packet]) -> None:
     last_move = max(
-        (k for k, p in enumerate(packets) if p.command in (Command.MOVE_TIME_WRITE, Command.MOVE_TIME_WAIT_WRITE)),
+        (
+            k
+            for k, p in enumerate(packets)
+            if p.command in (Command.MOVE_TIME_WRITE, Command.MOVE_TIME_WAIT_WRITE)
+        ),
         default=-1,
     )
-    unloaded = {p.servo_id for p in packets[last_move + 1 :]
-                if p.command == Command.LOAD_OR_UNLOAD_WRITE and p.params == b"\0"}
+    unloaded = {
+        p.servo_id
+        for p in packets[last_move + 1 :]
+        if p.command == Command.LOAD_OR_UNLOAD_WRITE and p.params == b"\0"
+    }
     assert set(CAL.ids) | {BROADCAST_ID} <= unloaded
 
 
@@ -48,7 +55,9 @@ def play(chain, tape=None, options=FAST, safety=SAFETY, feedback=None, bus=None)
     counts, report = plan(tape or sine_tape(), CAL, safety)
     assert report.ok
     bus = bus or SimulatedBus(chain, timeout_s=0.02)
-    return counts, stream(bus, CAL, counts, options, safety, feedback or FeedbackConfig(monitor_every=5), log=lambda s: None)
+    return counts, stream(
+        bus, CAL, counts, options, safety, feedback or FeedbackConfig(monitor_every=5), log=lambda s: None
+    )
 
 
 def test_replay_follows_the_tape_within_the_limits():
@@ -90,7 +99,9 @@ def test_unsynchronised_moves():
 def test_wait_feedback_reads_after_every_frame():
     chain = make_chain(offset=0)
     feedback = FeedbackConfig(tolerance_counts=3, timeout_s=0.2)
-    _, result = play(chain, options=StreamOptions(200.0, 5, wait_feedback=True, ramp_s=0.0), feedback=feedback)
+    _, result = play(
+        chain, options=StreamOptions(200.0, 5, wait_feedback=True, ramp_s=0.0), feedback=feedback
+    )
     assert result.completed
     reads = len(chain.packets(Command.POS_READ))
     assert reads >= (result.frames_sent + result.ramp_frames) * len(CAL.servos)

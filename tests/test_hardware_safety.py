@@ -44,7 +44,9 @@ def test_step_violations_are_reported_at_the_frame_they_arrive():
     c = counts_with()
     c[4:, 0] = 560
     _, report = preflight(c, CAL, 40, "refuse")
-    assert report.lines() == ["a_hip (servo 1): frame 4 change by more than 40 counts (worst step 60 counts at frame 4)"]
+    assert report.lines() == [
+        "a_hip (servo 1): frame 4 change by more than 40 counts (worst step 60 counts at frame 4)"
+    ]
 
 
 def test_refuse_returns_the_counts_unchanged():
@@ -64,8 +66,10 @@ def test_clamp_reports_how_many_frames_changed():
     np.testing.assert_array_equal(out[:, 0], [500] * 5 + [540, 580, 600, 560, 520])
 
 
-@given(hnp.arrays(np.int64, st.tuples(st.integers(1, 30), st.just(3)), elements=st.integers(0, 1000)),
-       st.integers(1, 80))
+@given(
+    hnp.arrays(np.int64, st.tuples(st.integers(1, 30), st.just(3)), elements=st.integers(0, 1000)),
+    st.integers(1, 80),
+)
 def test_clamped_counts_never_break_a_limit(counts, max_step):
     out = clamp(counts, CAL, max_step)
     assert find_violations(out, CAL, max_step) == []
@@ -73,8 +77,12 @@ def test_clamped_counts_never_break_a_limit(counts, max_step):
     assert ((out >= lo) & (out <= hi)).all()
 
 
-@given(st.lists(st.integers(400, 600), min_size=3, max_size=3), st.lists(st.integers(400, 600), min_size=3, max_size=3),
-       st.floats(0, 2), st.integers(1, 60))
+@given(
+    st.lists(st.integers(400, 600), min_size=3, max_size=3),
+    st.lists(st.integers(400, 600), min_size=3, max_size=3),
+    st.floats(0, 2),
+    st.integers(1, 60),
+)
 def test_ramp_steps_stay_within_the_bound(start, first, ramp_s, max_step):
     start, first = np.array(start), np.array(first)
     frames = np.vstack([start, ramp(start, first, 50.0, ramp_s, max_step), first])
@@ -86,7 +94,9 @@ def test_guard_raises_instead_of_sending():
     assert guard.check({1: 530, 2: 470, 3: 500}) == {1: 530, 2: 470, 3: 500}
     with pytest.raises(SafetyError, match=r"servo 1 \(a_hip\): command 571 is 41 counts from the last one"):
         guard.check({1: 571, 2: 470, 3: 500})
-    with pytest.raises(SafetyError, match=r"servo 3 \(c_ankle\): command 399 is outside its window \[400, 600\]"):
+    with pytest.raises(
+        SafetyError, match=r"servo 3 \(c_ankle\): command 399 is outside its window \[400, 600\]"
+    ):
         SafetyGuard(CAL, 1000, {1: 500, 2: 500, 3: 500}).check({3: 399})
     assert guard.last == {1: 530, 2: 470, 3: 500}  # a refused command is not remembered as sent
 

@@ -91,7 +91,9 @@ def test_mapping_follows_joint_names_not_column_order():
     cal = calibration()
     tape = sine_tape()
     flipped = Tape(tape.joint_names[::-1], tape.dt, tape.q[:, ::-1])
-    np.testing.assert_array_equal(cal.to_counts(flipped.q, flipped.joint_names), cal.to_counts(tape.q, tape.joint_names))
+    np.testing.assert_array_equal(
+        cal.to_counts(flipped.q, flipped.joint_names), cal.to_counts(tape.q, tape.joint_names)
+    )
 
 
 def test_wrong_joints_are_named():
@@ -151,7 +153,9 @@ def test_bundled_calibration_covers_quadruped_hw():
 
 
 def test_bundled_demo_tape_is_what_the_generator_makes():
-    spec = importlib.util.spec_from_file_location("make_demo_tape", REPO / "hardware_replay" / "make_demo_tape.py")
+    spec = importlib.util.spec_from_file_location(
+        "make_demo_tape", REPO / "hardware_replay" / "make_demo_tape.py"
+    )
     gen = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(gen)
     made, bundled = gen.demo_tape(), load_tape(bundled_tape_path())

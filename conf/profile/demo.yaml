@@ -6,7 +6,7 @@ profile:
   num_envs: 32
   max_episode_steps: 250
   steps_per_batch: 8
-  updates_per_step: 0.5
+  updates_per_step: 4.0
   batch_size: 256
   buffer_size: 300000
   warmup_steps: 8000

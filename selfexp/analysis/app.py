@@ -139,9 +139,16 @@ def _welch_rows(stats: dict) -> list[dict]:
 
 
 def render_figures(
-    structure: Structure, labels: dict, ckpt_rows: list[dict], trans_rows: list[dict], tau_rows: list[dict],
-    *, tau: float, min_source_cycle: int, sweep: bool,
-) -> list[FigureEntry]:  # fmt: skip
+    structure: Structure,
+    labels: dict,
+    ckpt_rows: list[dict],
+    trans_rows: list[dict],
+    tau_rows: list[dict],
+    *,
+    tau: float,
+    min_source_cycle: int,
+    sweep: bool,
+) -> list[FigureEntry]:
     """Draw every figure of the job to PNG bytes (nothing is written yet)."""
     orders = display_orders(structure, labels, tau)
     figs = {
@@ -154,8 +161,14 @@ def render_figures(
     if sweep:
         figs["s1_tau_sizes"] = F.fig_tau_sizes(tau_rows)
         figs["s2_tau_delta"] = F.fig_tau_delta(tau_rows)
-    return [FigureEntry(name, f"{CAPTIONS[name]} τ = {tau:g}." if not name.startswith("s") else CAPTIONS[name], F.to_png(fig))
-            for name, fig in figs.items()]  # fmt: skip
+    return [
+        FigureEntry(
+            name,
+            f"{CAPTIONS[name]} τ = {tau:g}." if not name.startswith("s") else CAPTIONS[name],
+            F.to_png(fig),
+        )
+        for name, fig in figs.items()
+    ]
 
 
 def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
@@ -189,7 +202,11 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
             labels = labels_for_tau(structure, tau)
             c_rows = checkpoint_rows(structure, labels, tau)
             t_rows = transition_rows(
-                structure, labels, tau, side=cfg.variant.subnetwork_side, min_source_cycle=cfg.min_source_cycle
+                structure,
+                labels,
+                tau,
+                side=cfg.variant.subnetwork_side,
+                min_source_cycle=cfg.min_source_cycle,
             )
         with timer.stage("statistics"):
             by_tau[f"{tau:g}"] = delta_statistics(
@@ -200,7 +217,9 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
                 resamples=cfg.bootstrap_resamples,
                 seed=cfg.seed,
             )
-            tau_rows += tau_summary_rows(c_rows, t_rows, tau, scopes=scopes, min_source_cycle=cfg.min_source_cycle)
+            tau_rows += tau_summary_rows(
+                c_rows, t_rows, tau, scopes=scopes, min_source_cycle=cfg.min_source_cycle
+            )
         all_ckpt_rows += c_rows
         all_trans_rows += t_rows
         if math.isclose(tau, cfg.tau):
@@ -208,9 +227,15 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
 
     with timer.stage("figures"):
         figures = render_figures(
-            structure, main["labels"], main["ckpt_rows"], main["trans_rows"], tau_rows,
-            tau=cfg.tau, min_source_cycle=cfg.min_source_cycle, sweep=len(cfg.taus) > 1,
-        )  # fmt: skip
+            structure,
+            main["labels"],
+            main["ckpt_rows"],
+            main["trans_rows"],
+            tau_rows,
+            tau=cfg.tau,
+            min_source_cycle=cfg.min_source_cycle,
+            sweep=len(cfg.taus) > 1,
+        )
 
     run_rows = run_info_rows(runs, structure)
     stats = {
@@ -262,16 +287,25 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
     trans_cols = list(main["trans_rows"][0]) if main["trans_rows"] else []
     sections = [
         ("Runs", html_table(list(stats["runs"][0]), stats["runs"])),
-        (f"Δ statistics at τ = {cfg.tau:g} (percentage points)", html_table(list(_stats_rows(main["stats"])[0]), _stats_rows(main["stats"]))),
-    ]  # fmt: skip
+        (
+            f"Δ statistics at τ = {cfg.tau:g} (percentage points)",
+            html_table(list(_stats_rows(main["stats"])[0]), _stats_rows(main["stats"])),
+        ),
+    ]
     welch = _welch_rows(main["stats"])
     if welch:
         sections.append(("Continual versus control (Welch, one-sided)", html_table(list(welch[0]), welch)))
     if len(cfg.taus) > 1:
         sections.append(("τ sensitivity", html_table(list(tau_rows[0]), tau_rows)))
     sections += [
-        (f"Per-checkpoint table (τ = {cfg.tau:g})", html_table(ckpt_cols, main["ckpt_rows"], cfg.report_max_rows)),
-        (f"Per-transition table (τ = {cfg.tau:g})", html_table(trans_cols, main["trans_rows"], cfg.report_max_rows)),
+        (
+            f"Per-checkpoint table (τ = {cfg.tau:g})",
+            html_table(ckpt_cols, main["ckpt_rows"], cfg.report_max_rows),
+        ),
+        (
+            f"Per-transition table (τ = {cfg.tau:g})",
+            html_table(trans_cols, main["trans_rows"], cfg.report_max_rows),
+        ),
         ("Time per stage (s)", html_table(["stage", "seconds"], [[k, v] for k, v in timer.seconds.items()])),
     ]
     train_cfgs = "".join(
@@ -335,13 +369,22 @@ def _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer) -> None:
                     if isinstance(v, int | float) and math.isfinite(v):
                         metrics[f"analysis/{cond}/{scope}/delta_{key}"] = v
         dashboard.log_metrics(logger, metrics, step=final)
-        dashboard.log_images(logger, {f"figures/{f.name}": out / FIGURES_DIR / f"{f.name}.png" for f in figures}, step=final)
+        dashboard.log_images(
+            logger, {f"figures/{f.name}": out / FIGURES_DIR / f"{f.name}.png" for f in figures}, step=final
+        )
         srows = _stats_rows(main["stats"])
         if srows:
-            dashboard.log_table(logger, "tables/delta_statistics", list(srows[0]), [list(r.values()) for r in srows])
-        for name, rows in (("tables/checkpoints", main["ckpt_rows"]), ("tables/transitions", main["trans_rows"])):
+            dashboard.log_table(
+                logger, "tables/delta_statistics", list(srows[0]), [list(r.values()) for r in srows]
+            )
+        for name, rows in (
+            ("tables/checkpoints", main["ckpt_rows"]),
+            ("tables/transitions", main["trans_rows"]),
+        ):
             if rows:
-                dashboard.log_table(logger, name, list(rows[0]), [[jsonable(v) for v in r.values()] for r in rows])
+                dashboard.log_table(
+                    logger, name, list(rows[0]), [[jsonable(v) for v in r.values()] for r in rows]
+                )
     finally:
         dashboard.finish(logger)
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
 from hydra.core.config_store import ConfigStore
 
 from selfexp.analysis.errors import AnalysisError
@@ -78,7 +79,9 @@ def validate(cfg: AnalysisConfig) -> None:
     """Check the settings before any work starts; raise AnalysisError naming the bad key."""
     for t in [cfg.tau, *cfg.tau_sweep]:
         if not (isinstance(t, int | float) and math.isfinite(t) and 0.0 < t <= 1.0):
-            raise AnalysisError(f"tau={t!r} is outside (0, 1]: the threshold is on |cosine| and must be in (0, 1]")
+            raise AnalysisError(
+                f"tau={t!r} is outside (0, 1]: the threshold is on |cosine| and must be in (0, 1]"
+            )
     if cfg.num_states < 2:
         raise AnalysisError(f"num_states={cfg.num_states} is too small: at least 2 states are needed")
     if cfg.min_std < 0:
@@ -88,7 +91,9 @@ def validate(cfg: AnalysisConfig) -> None:
     if cfg.bootstrap_resamples < 0:
         raise AnalysisError(f"bootstrap_resamples={cfg.bootstrap_resamples} must be >= 0")
     if cfg.layers is not None and (not cfg.layers or any(i < 0 for i in cfg.layers)):
-        raise AnalysisError(f"layers={cfg.layers} must be a non-empty list of hidden layer indices (0, 1, ...)")
+        raise AnalysisError(
+            f"layers={cfg.layers} must be a non-empty list of hidden layer indices (0, 1, ...)"
+        )
     if cfg.variant.subnetwork_side not in SUBNETWORK_SIDES:
         raise AnalysisError(
             f"variant.subnetwork_side={cfg.variant.subnetwork_side!r} is not one of {', '.join(SUBNETWORK_SIDES)}"

@@ -93,7 +93,9 @@ def _created(run: Path) -> float:
 def newest_runs(runs_root: Path) -> list[Path]:
     """The runs of the newest sweep, or the newest single run, under `runs_root`."""
     if not runs_root.is_dir():
-        raise AnalysisError(f"runs root {runs_root} does not exist: train first, or pass runs=[...] or runs_root=...")
+        raise AnalysisError(
+            f"runs root {runs_root} does not exist: train first, or pass runs=[...] or runs_root=..."
+        )
     runs = find_run_dirs(runs_root, runs_root)
     if not runs:
         raise AnalysisError(f"no run directories (with {rundir.MANIFEST}) under {runs_root}; pass runs=[...]")
@@ -116,10 +118,14 @@ def resolve_runs(specs: list[str], runs_root: str | os.PathLike) -> list[Path]:
         if not p.exists() and not p.is_absolute() and (root / p).exists():
             p = root / p
         if not p.exists():
-            raise AnalysisError(f"runs entry {spec!r}: no such run directory or sweep folder (also looked in {root})")
+            raise AnalysisError(
+                f"runs entry {spec!r}: no such run directory or sweep folder (also looked in {root})"
+            )
         found = [p] if rundir.is_run_dir(p) else find_run_dirs(p, root)
         if not found:
-            raise AnalysisError(f"runs entry {spec!r}: {p} holds no run directory (no {rundir.MANIFEST} found)")
+            raise AnalysisError(
+                f"runs entry {spec!r}: {p} holds no run directory (no {rundir.MANIFEST} found)"
+            )
         out.extend(found)
     unique = sorted({q.resolve() for q in out})
     return unique

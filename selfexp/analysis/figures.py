@@ -41,7 +41,9 @@ def _empty(ax, text: str) -> None:
     ax.set_yticks([])
 
 
-def representative_window(structure: Structure, condition: str, min_source_cycle: int, length: int = 3) -> list[int]:
+def representative_window(
+    structure: Structure, condition: str, min_source_cycle: int, length: int = 3
+) -> list[int]:
     """Global checkpoint ids of `length` successive checkpoints of the first run of a condition.
 
     The window starts at the first post-stabilisation checkpoint (cycle >= min_source_cycle) that begins
@@ -53,7 +55,9 @@ def representative_window(structure: Structure, condition: str, min_source_cycle
         ids = [c for c, rec in enumerate(structure.checkpoints) if rec.run == r_i]
         k = min(length, len(ids))
         first_behavior = (run.manifest.get("curriculum", {}).get("behaviors") or [None])[0]
-        starts = [j for j in range(len(ids) - k + 1) if structure.checkpoints[ids[j]].ckpt.cycle >= min_source_cycle]
+        starts = [
+            j for j in range(len(ids) - k + 1) if structure.checkpoints[ids[j]].ckpt.cycle >= min_source_cycle
+        ]
         preferred = [j for j in starts if structure.checkpoints[ids[j]].ckpt.behavior == first_behavior]
         j = (preferred or starts or [len(ids) - k])[0]
         return ids[j : j + k]
@@ -101,12 +105,22 @@ def _alluvial(ax, structure: Structure, ids: list[int], layer: int, labels: dict
         tops, y = {}, 0.0
         for g in range(len(names)):
             tops[g] = y
-            ax.add_patch(Rectangle((k - bar_w / 2, -y - counts[g]), bar_w, counts[g], color=_group_color(g, names), lw=0))
+            ax.add_patch(
+                Rectangle(
+                    (k - bar_w / 2, -y - counts[g]), bar_w, counts[g], color=_group_color(g, names), lw=0
+                )
+            )
             # labels outside the first and last planes only, so they never sit on the flows
             if counts[g] >= 4 and k in (0, len(ids) - 1):
                 left = k == 0
-                ax.text(k + (-1 if left else 1) * (bar_w / 2 + 0.02), -y - counts[g] / 2, f"{names[g]} ({counts[g]})",
-                        ha="right" if left else "left", va="center", fontsize=6)  # fmt: skip
+                ax.text(
+                    k + (-1 if left else 1) * (bar_w / 2 + 0.02),
+                    -y - counts[g] / 2,
+                    f"{names[g]} ({counts[g]})",
+                    ha="right" if left else "left",
+                    va="center",
+                    fontsize=6,
+                )
             y += counts[g] + gap
         columns.append((group, names, tops, counts))
         rec = structure.checkpoints[c]
@@ -116,7 +130,7 @@ def _alluvial(ax, structure: Structure, ids: list[int], layer: int, labels: dict
         pm = structure.pairs.get((ids[k], ids[k + 1], layer))
         if pm is None:
             continue
-        (g_src, n_src, top_s, _), (g_tgt, n_tgt, top_t, _) = columns[k], columns[k + 1]
+        (g_src, n_src, top_s, _), (g_tgt, _, top_t, _) = columns[k], columns[k + 1]
         p = pm.persistence
         flows: dict[tuple[int, int], list[float]] = defaultdict(list)
         for r, c_, val in zip(pm.rows, pm.cols, p, strict=True):
@@ -153,14 +167,14 @@ def fig_alluvial(structure: Structure, labels: dict, min_source_cycle: int) -> F
             ax = axes[li][j]
             _alluvial(ax, structure, ids, layer, labels)
             ax.set_title(f"{cond}: {run.label}, {name}", fontsize=8, pad=26)
-    fig.suptitle("Matched neuron families between successive policies (width = families, opacity = persistence)",
-                 fontsize=9)  # fmt: skip
+    fig.suptitle(
+        "Matched neuron families between successive policies (width = families, opacity = persistence)",
+        fontsize=9,
+    )
     return fig
 
 
-def fig_coactivation(
-    structure: Structure, labels: dict, orders: dict, min_source_cycle: int
-) -> Figure:
+def fig_coactivation(structure: Structure, labels: dict, orders: dict, min_source_cycle: int) -> Figure:
     """Fig. 3: reordered |R| with block boundaries, over per-neuron persistence in the same order."""
     conditions = [c for c in (CONTROL, CONTINUAL) if any(r.condition == c for r in structure.runs)]
     n_l = len(structure.layers)
@@ -182,14 +196,24 @@ def fig_coactivation(
             for lab_id in np.unique(lab):
                 size = int((lab == lab_id).sum())
                 if size >= 2:
-                    ax_m.add_patch(Rectangle((start - 0.5, start - 0.5), size, size, fill=False,
-                                             ec="white" if lab_id == SELF_LABEL else "#ff7f0e",
-                                             lw=1.6 if lab_id == SELF_LABEL else 0.6))  # fmt: skip
+                    ax_m.add_patch(
+                        Rectangle(
+                            (start - 0.5, start - 0.5),
+                            size,
+                            size,
+                            fill=False,
+                            ec="white" if lab_id == SELF_LABEL else "#ff7f0e",
+                            lw=1.6 if lab_id == SELF_LABEL else 0.6,
+                        )
+                    )
                 start += size
             ax_m.set_xticks([])
             ax_m.set_yticks([])
-            ax_m.set_title(f"{cond}: {rec.ckpt.name}\n{name}: {lr.alive.size}/{lr.width} alive, "
-                           f"self {int((lab == SELF_LABEL).sum())}", fontsize=8)  # fmt: skip
+            ax_m.set_title(
+                f"{cond}: {rec.ckpt.name}\n{name}: {lr.alive.size}/{lr.width} alive, "
+                f"self {int((lab == SELF_LABEL).sum())}",
+                fontsize=8,
+            )
             p = lr.persistence[order] if lr.persistence is not None else np.full(order.size, np.nan)
             colors = [SELF_COLOR if v == SELF_LABEL else TASK_COLOR for v in lab]
             ax_p.bar(np.arange(order.size), np.nan_to_num(p, nan=0.0), width=1.0, color=colors, lw=0)
@@ -221,7 +245,10 @@ def fig_cycles(structure: Structure, ckpt_rows: Sequence[dict], min_source_cycle
     conditions = [c for c in (CONTINUAL, CONTROL) if any(r.condition == c for r in structure.runs)]
     for li, name in enumerate(structure.layer_names):
         for row, (metrics, ylabel) in enumerate(
-            [(("self_persistence", "task_persistence"), "mean persistence"), (("self_size", "task_size"), "units")]
+            [
+                (("self_persistence", "task_persistence"), "mean persistence"),
+                (("self_size", "task_size"), "units"),
+            ]
         ):
             ax = axes[row][li]
             for cond in conditions:
@@ -232,12 +259,24 @@ def fig_cycles(structure: Structure, ckpt_rows: Sequence[dict], min_source_cycle
                         continue
                     is_self = metric.startswith("self")
                     color = CONDITION_COLORS[cond]
-                    ax.plot(cyc, med, color=color, lw=1.6 if is_self else 1.0, alpha=1.0 if is_self else 0.6,
-                            marker="o" if is_self else "s", ms=2.5, label=f"{cond} {metric.split('_')[0]}")  # fmt: skip
+                    ax.plot(
+                        cyc,
+                        med,
+                        color=color,
+                        lw=1.6 if is_self else 1.0,
+                        alpha=1.0 if is_self else 0.6,
+                        marker="o" if is_self else "s",
+                        ms=2.5,
+                        label=f"{cond} {metric.split('_')[0]}",
+                    )
                     ax.fill_between(cyc, lo, hi, color=color, alpha=0.18 if is_self else 0.08, lw=0)
-                    late = [r[metric] for r in sel if r["cycle"] >= min_source_cycle and math.isfinite(r[metric])]
+                    late = [
+                        r[metric] for r in sel if r["cycle"] >= min_source_cycle and math.isfinite(r[metric])
+                    ]
                     if late:
-                        ax.axhline(float(np.mean(late)), color=color, ls="--", lw=0.8, alpha=0.8 if is_self else 0.5)
+                        ax.axhline(
+                            float(np.mean(late)), color=color, ls="--", lw=0.8, alpha=0.8 if is_self else 0.5
+                        )
             ax.set_title(f"{name}: {ylabel}", fontsize=9)
             ax.tick_params(labelsize=7)
             ax.xaxis.get_major_locator().set_params(integer=True)
@@ -272,8 +311,15 @@ def fig_change_heatmaps(structure: Structure, trans_rows: Sequence[dict]) -> Fig
                 for row, key in enumerate(("change_self", "change_task")):
                     vals = [r[key] for r in sel if r["source_cycle"] == cyc and math.isfinite(r[key])]
                     grid[row, k] = np.mean(vals) if vals else np.nan
-            image = ax.imshow(grid, aspect="auto", cmap="magma", vmin=0, vmax=vmax, interpolation="nearest",
-                              extent=(cycles[0] - 0.5, cycles[-1] + 0.5, 1.5, -0.5))  # fmt: skip
+            image = ax.imshow(
+                grid,
+                aspect="auto",
+                cmap="magma",
+                vmin=0,
+                vmax=vmax,
+                interpolation="nearest",
+                extent=(cycles[0] - 0.5, cycles[-1] + 0.5, 1.5, -0.5),
+            )
             ax.set_yticks([0, 1], ["self", "task"], fontsize=7)
             ax.tick_params(labelsize=7)
             d = [r["delta"] for r in sel if r["included"] and math.isfinite(r["delta"])]
@@ -307,7 +353,9 @@ def fig_overlay(structure: Structure, labels: dict, orders: dict, min_source_cyc
                 _empty(ax, f"no checkpoint with cycle >= {min_source_cycle}")
                 continue
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # padding cells that no checkpoint fills stay NaN
+                warnings.simplefilter(
+                    "ignore", RuntimeWarning
+                )  # padding cells that no checkpoint fills stay NaN
                 mean = np.nanmean(np.stack(stack), axis=0)
             ax.imshow(mean, vmin=0, vmax=1, cmap="viridis", interpolation="nearest")
             ax.set_title(f"{cond} {name}: {len(stack)} checkpoints", fontsize=8)
@@ -323,7 +371,10 @@ def fig_tau_sizes(tau_rows: Sequence[dict]) -> Figure:
     axes = fig.subplots(1, max(1, len(layers)), squeeze=False)[0]
     for ax, layer in zip(axes, layers, strict=False):
         for cond in (CONTINUAL, CONTROL):
-            sel = sorted((r for r in tau_rows if r["layer"] == layer and r["condition"] == cond), key=lambda r: r["tau"])
+            sel = sorted(
+                (r for r in tau_rows if r["layer"] == layer and r["condition"] == cond),
+                key=lambda r: r["tau"],
+            )
             if not sel:
                 continue
             tau = np.array([r["tau"] for r in sel])
@@ -331,7 +382,9 @@ def fig_tau_sizes(tau_rows: Sequence[dict]) -> Figure:
                 mean = np.array([r[f"{key}_mean"] for r in sel], dtype=float)
                 lo = np.array([r[f"{key}_q25"] for r in sel], dtype=float)
                 hi = np.array([r[f"{key}_q75"] for r in sel], dtype=float)
-                ax.plot(tau, mean, style, color=CONDITION_COLORS[cond], ms=3, lw=1.2, label=f"{cond} {key[:4]}")
+                ax.plot(
+                    tau, mean, style, color=CONDITION_COLORS[cond], ms=3, lw=1.2, label=f"{cond} {key[:4]}"
+                )
                 ax.fill_between(tau, lo, hi, color=CONDITION_COLORS[cond], alpha=0.12, lw=0)
         ax.set_xlabel("τ", fontsize=8)
         ax.set_ylabel("units", fontsize=8)
@@ -348,14 +401,19 @@ def fig_tau_delta(tau_rows: Sequence[dict]) -> Figure:
     axes = fig.subplots(1, max(1, len(scopes)), squeeze=False)[0]
     for ax, scope in zip(axes, scopes, strict=False):
         for cond in (CONTINUAL, CONTROL):
-            sel = sorted((r for r in tau_rows if r["layer"] == scope and r["condition"] == cond), key=lambda r: r["tau"])
+            sel = sorted(
+                (r for r in tau_rows if r["layer"] == scope and r["condition"] == cond),
+                key=lambda r: r["tau"],
+            )
             if not sel:
                 continue
             tau = np.array([r["tau"] for r in sel])
             mean = np.array([r["delta_mean"] for r in sel], dtype=float)
             se = np.array([r["delta_se"] for r in sel], dtype=float)
             ax.plot(tau, mean, "-o", color=CONDITION_COLORS[cond], ms=3, lw=1.2, label=cond)
-            ax.fill_between(tau, mean - 1.96 * se, mean + 1.96 * se, color=CONDITION_COLORS[cond], alpha=0.15, lw=0)
+            ax.fill_between(
+                tau, mean - 1.96 * se, mean + 1.96 * se, color=CONDITION_COLORS[cond], alpha=0.15, lw=0
+            )
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel("τ", fontsize=8)
         ax.set_ylabel("Δ (pp)", fontsize=8)

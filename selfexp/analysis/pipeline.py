@@ -70,7 +70,9 @@ def resolve_layers(requested: Sequence[int] | None, depth: int) -> list[int]:
     layers = list(range(depth)) if requested is None else sorted(set(int(i) for i in requested))
     bad = [i for i in layers if i >= depth]
     if bad:
-        raise AnalysisError(f"layers={list(requested or [])}: the network has {depth} hidden layer(s), indices 0..{depth - 1}")
+        raise AnalysisError(
+            f"layers={list(requested or [])}: the network has {depth} hidden layer(s), indices 0..{depth - 1}"
+        )
     return layers
 
 
@@ -168,7 +170,10 @@ def compute_structure(
         with timer.stage("matching"):
             for pos in range(n):
                 for i in layer_idx:
-                    scored = [(pairs[(base + s, base + t, i)], side) for (s, t), side in pairings_of(pos, n, two_neighbour)]
+                    scored = [
+                        (pairs[(base + s, base + t, i)], side)
+                        for (s, t), side in pairings_of(pos, n, two_neighbour)
+                    ]
                     rec_layer = records[base + pos].layers[i]
                     rec_layer.persistence = combine_neighbours(scored, rec_layer.alive.size)
         transitions += [(base + s, base + t) for s, t in counted_transitions(run, require_behavior_change)]
@@ -201,7 +206,9 @@ def _nanmean(x: np.ndarray) -> float:
     return float(x.mean()) if x.size else math.nan
 
 
-def checkpoint_rows(structure: Structure, labels: dict[tuple[int, int], np.ndarray], tau: float) -> list[dict]:
+def checkpoint_rows(
+    structure: Structure, labels: dict[tuple[int, int], np.ndarray], tau: float
+) -> list[dict]:
     """The per-checkpoint table at one tau: alive units, blocks, self/task sizes and mean persistence per layer."""
     rows = []
     for c, rec in enumerate(structure.checkpoints):
@@ -278,22 +285,44 @@ def transition_rows(
             pooled["self_size"] += n_self
             pooled["task_size"] += int(lab.size - n_self)
             rows.append(
-                _delta_row(base, name, n_self, int(lab.size - n_self), c_self.size, c_task.size,
-                           float(c_self.mean()) if c_self.size else math.nan,
-                           float(c_task.mean()) if c_task.size else math.nan)
-            )  # fmt: skip
+                _delta_row(
+                    base,
+                    name,
+                    n_self,
+                    int(lab.size - n_self),
+                    c_self.size,
+                    c_task.size,
+                    float(c_self.mean()) if c_self.size else math.nan,
+                    float(c_task.mean()) if c_task.size else math.nan,
+                )
+            )
         if len(structure.layers) > 1:
             ms = pooled["self_sum"] / pooled["self_n"] if pooled["self_n"] else math.nan
             mt = pooled["task_sum"] / pooled["task_n"] if pooled["task_n"] else math.nan
             rows.append(
-                _delta_row(base, ALL_LAYERS, pooled["self_size"], pooled["task_size"], pooled["self_n"],
-                           pooled["task_n"], ms, mt)
-            )  # fmt: skip
+                _delta_row(
+                    base,
+                    ALL_LAYERS,
+                    pooled["self_size"],
+                    pooled["task_size"],
+                    pooled["self_n"],
+                    pooled["task_n"],
+                    ms,
+                    mt,
+                )
+            )
     return rows
 
 
 def _delta_row(
-    base: dict, layer: str, self_size: int, task_size: int, self_scored: int, task_scored: int, cs: float, ct: float
+    base: dict,
+    layer: str,
+    self_size: int,
+    task_size: int,
+    self_scored: int,
+    task_scored: int,
+    cs: float,
+    ct: float,
 ) -> dict:
     return {
         **base,
@@ -311,5 +340,6 @@ def _delta_row(
 def display_orders(structure: Structure, labels: dict[tuple[int, int], np.ndarray], tau: float) -> dict:
     """Reverse Cuthill-McKee display order of every (checkpoint, layer) at one tau."""
     return {
-        key: display_order(structure.checkpoints[key[0]].layers[key[1]].coact, lab, tau) for key, lab in labels.items()
+        key: display_order(structure.checkpoints[key[0]].layers[key[1]].coact, lab, tau)
+        for key, lab in labels.items()
     }

@@ -57,7 +57,9 @@ def fmt(v) -> str:
     return html.escape(str(v))
 
 
-def html_table(columns: Sequence[str], rows: Sequence[Mapping | Sequence], max_rows: int | None = None) -> str:
+def html_table(
+    columns: Sequence[str], rows: Sequence[Mapping | Sequence], max_rows: int | None = None
+) -> str:
     """An HTML table of dict rows (by column) or sequences; long tables are cut with a note."""
     shown = rows if max_rows is None else rows[:max_rows]
     head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
@@ -65,7 +67,9 @@ def html_table(columns: Sequence[str], rows: Sequence[Mapping | Sequence], max_r
     for r in shown:
         cells = [r.get(c, "") for c in columns] if isinstance(r, Mapping) else list(r)
         body.append(
-            "<tr>" + "".join(f'<td class="{"text" if isinstance(v, str) else ""}">{fmt(v)}</td>' for v in cells) + "</tr>"
+            "<tr>"
+            + "".join(f'<td class="{"text" if isinstance(v, str) else ""}">{fmt(v)}</td>' for v in cells)
+            + "</tr>"
         )
     note = ""
     if max_rows is not None and len(rows) > max_rows:

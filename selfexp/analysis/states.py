@@ -15,7 +15,9 @@ def reference_observations(ckpt: rundir.Checkpoint, obs_dim: int | None = None) 
     try:
         ref = ckpt.reference()
     except (FileNotFoundError, ValueError) as exc:
-        raise AnalysisError(f"{ckpt.path}: corrupt checkpoint, its reference states cannot be read ({exc})") from None
+        raise AnalysisError(
+            f"{ckpt.path}: corrupt checkpoint, its reference states cannot be read ({exc})"
+        ) from None
     if "observations" not in ref:
         raise AnalysisError(f"{ckpt.path / rundir.REFERENCE_FILE}: has no 'observations' array")
     obs = np.asarray(ref["observations"], dtype=np.float32)

@@ -26,7 +26,16 @@ def summarize(x: Sequence[float] | np.ndarray) -> dict:
     n = int(a.size)
     if n == 0:
         nan = math.nan
-        return {"n": 0, "mean": nan, "sd": nan, "se": nan, "median": nan, "q25": nan, "q75": nan, "frac_positive": nan}
+        return {
+            "n": 0,
+            "mean": nan,
+            "sd": nan,
+            "se": nan,
+            "median": nan,
+            "q25": nan,
+            "q75": nan,
+            "frac_positive": nan,
+        }
     sd = float(a.std(ddof=1)) if n > 1 else math.nan
     q25, med, q75 = np.percentile(a, [25, 50, 75])
     return {
@@ -66,20 +75,39 @@ def two_sided_interval(mean: float, se: float, confidence: float = 0.99) -> tupl
 
 
 def welch_test(
-    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray, *, null: float = 0.0, confidence: float = 0.99
+    a: Sequence[float] | np.ndarray,
+    b: Sequence[float] | np.ndarray,
+    *,
+    null: float = 0.0,
+    confidence: float = 0.99,
 ) -> dict:
     """Welch's one-sided t-test of H1: mean(a) - mean(b) > null, with the one-sided lower bound of the difference."""
     x, y = _clean(a), _clean(b)
     out = {"n_a": int(x.size), "n_b": int(y.size), "null": null}
     if x.size < 2 or y.size < 2:
-        return {**out, "diff": math.nan, "t": math.nan, "df": math.nan, "log10_p": math.nan, "p": math.nan, "lcb": math.nan}
+        return {
+            **out,
+            "diff": math.nan,
+            "t": math.nan,
+            "df": math.nan,
+            "log10_p": math.nan,
+            "p": math.nan,
+            "lcb": math.nan,
+        }
     va, vb = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
     se = math.sqrt(va + vb)
     diff = float(x.mean() - y.mean())
     if se == 0.0:
         t = math.copysign(math.inf, diff - null) if diff != null else math.nan
-        return {**out, "diff": diff, "t": t, "df": math.nan, "log10_p": -math.inf if diff > null else 0.0,
-                "p": 0.0 if diff > null else 1.0, "lcb": diff}  # fmt: skip
+        return {
+            **out,
+            "diff": diff,
+            "t": t,
+            "df": math.nan,
+            "log10_p": -math.inf if diff > null else 0.0,
+            "p": 0.0 if diff > null else 1.0,
+            "lcb": diff,
+        }
     res = sps.ttest_ind(x, y, equal_var=False, alternative="greater")
     df = float(res.df)
     t = (diff - null) / se

@@ -45,11 +45,16 @@ def delta_statistics(
         for scope in scopes:
             sel = _included_deltas(trans_rows, cond, scope)
             deltas = [r["delta"] for r in sel]
-            res = delta_tests(deltas, benchmark=benchmark, confidence=confidence, resamples=resamples, seed=seed)
+            res = delta_tests(
+                deltas, benchmark=benchmark, confidence=confidence, resamples=resamples, seed=seed
+            )
             res["excluded_not_finite"] = sum(
                 1
                 for r in trans_rows
-                if r["condition"] == cond and r["layer"] == scope and r["included"] and not math.isfinite(r["delta"])
+                if r["condition"] == cond
+                and r["layer"] == scope
+                and r["included"]
+                and not math.isfinite(r["delta"])
             )
             res["change_self_mean"] = summarize([r["change_self"] for r in sel])["mean"]
             res["change_task_mean"] = summarize([r["change_task"] for r in sel])["mean"]
@@ -61,8 +66,12 @@ def delta_statistics(
             b = _included_deltas(trans_rows, CONTROL, scope)
             out["continual_vs_control"][scope] = {
                 # runs are the independent units; the transition-level test treats every transition as one
-                "runs": welch_test(list(run_means(a).values()), list(run_means(b).values()), confidence=confidence),
-                "transitions": welch_test([r["delta"] for r in a], [r["delta"] for r in b], confidence=confidence),
+                "runs": welch_test(
+                    list(run_means(a).values()), list(run_means(b).values()), confidence=confidence
+                ),
+                "transitions": welch_test(
+                    [r["delta"] for r in a], [r["delta"] for r in b], confidence=confidence
+                ),
             }
     return out
 
@@ -72,13 +81,22 @@ def _q(values: list[float], q: float) -> float:
 
 
 def tau_summary_rows(
-    ckpt_rows: Sequence[dict], trans_rows: Sequence[dict], tau: float, *, scopes: Sequence[str], min_source_cycle: int
+    ckpt_rows: Sequence[dict],
+    trans_rows: Sequence[dict],
+    tau: float,
+    *,
+    scopes: Sequence[str],
+    min_source_cycle: int,
 ) -> list[dict]:
     """One row per condition and scope at one tau: sizes over post-stabilisation checkpoints and Δ."""
     rows = []
     for cond in sorted({r["condition"] for r in ckpt_rows}):
         for scope in scopes:
-            late = [r for r in ckpt_rows if r["condition"] == cond and r["layer"] == scope and r["cycle"] >= min_source_cycle]
+            late = [
+                r
+                for r in ckpt_rows
+                if r["condition"] == cond and r["layer"] == scope and r["cycle"] >= min_source_cycle
+            ]
             deltas = [r["delta"] for r in _included_deltas(trans_rows, cond, scope)]
             s = summarize(deltas)
             row = {"tau": tau, "condition": cond, "layer": scope, "checkpoints": len(late)}

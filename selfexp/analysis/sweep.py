@@ -39,13 +39,21 @@ def write_tau_sweep(sweep_dir: Path) -> list[Path]:
             continue
         out = Path(sweep_dir) / SWEEP_DIR / variant
         figs = [
-            FigureEntry("s1_tau_sizes", "Self and task sizes against tau (paper S1).", F.to_png(F.fig_tau_sizes(rows))),
-            FigureEntry("s2_tau_delta", "Mean Δ against tau, 95% normal band (paper S2).", F.to_png(F.fig_tau_delta(rows))),
+            FigureEntry(
+                "s1_tau_sizes", "Self and task sizes against tau (paper S1).", F.to_png(F.fig_tau_sizes(rows))
+            ),
+            FigureEntry(
+                "s2_tau_delta",
+                "Mean Δ against tau, 95% normal band (paper S2).",
+                F.to_png(F.fig_tau_delta(rows)),
+            ),
         ]
         rows = sorted(rows, key=lambda r: (r["tau"], r["condition"], r["layer"]))
         html_text = build_report(
             title=f"selfexp tau sweep ({variant})",
-            intro=[f"{len(taus)} tau values from the jobs of {sweep_dir}: {', '.join(f'{t:g}' for t in taus)}."],
+            intro=[
+                f"{len(taus)} tau values from the jobs of {sweep_dir}: {', '.join(f'{t:g}' for t in taus)}."
+            ],
             sections=[("τ summary", html_table(list(rows[0]), rows))],
             figures=figs,
             config_yaml=f"sweep folder: {sweep_dir}\nvariant: {variant}\n",

@@ -67,10 +67,16 @@ class SyntheticSpec:
         if self.structure not in STRUCTURES:
             raise ValueError(f"structure={self.structure!r} is not one of {', '.join(STRUCTURES)}")
         self.behaviors = tuple(self.behaviors)
-        self.self_sizes = tuple(self.self_sizes)[: self.depth] + (0,) * max(0, self.depth - len(self.self_sizes))
-        self.dead_units = tuple(self.dead_units)[: self.depth] + (0,) * max(0, self.depth - len(self.dead_units))
+        self.self_sizes = tuple(self.self_sizes)[: self.depth] + (0,) * max(
+            0, self.depth - len(self.self_sizes)
+        )
+        self.dead_units = tuple(self.dead_units)[: self.depth] + (0,) * max(
+            0, self.depth - len(self.dead_units)
+        )
         if not self.curriculum:
-            self.curriculum = "_".join(self.behaviors) if len(set(self.behaviors)) > 1 else f"{self.behaviors[0]}_only"
+            self.curriculum = (
+                "_".join(self.behaviors) if len(set(self.behaviors)) > 1 else f"{self.behaviors[0]}_only"
+            )
         if any(s + d > self.width for s, d in zip(self.self_sizes, self.dead_units, strict=True)):
             raise ValueError("self_sizes + dead_units exceed the layer width")
 
@@ -83,7 +89,9 @@ def _mix(old: np.ndarray, drift: float, rng: np.random.Generator) -> np.ndarray:
     """Keep sqrt(1 - drift^2) of the old weights and re-draw the rest (norms stay comparable)."""
     if drift <= 0:
         return old
-    new = rng.standard_normal(old.shape) * (np.linalg.norm(old, axis=-1, keepdims=True) / np.sqrt(old.shape[-1]))
+    new = rng.standard_normal(old.shape) * (
+        np.linalg.norm(old, axis=-1, keepdims=True) / np.sqrt(old.shape[-1])
+    )
     return np.sqrt(max(0.0, 1 - drift**2)) * old + drift * new
 
 
@@ -170,7 +178,9 @@ def _weights(spec: SyntheticSpec, plans: list[_LayerPlan], cycle: int) -> list[t
                 keep = np.zeros(plan.n_in)
                 keep[prev_self] = 1.0
                 tmpl, noise = tmpl * keep, noise * keep
-            w[plan.self_now] = _unit(_unit(tmpl) + spec.self_noise * _unit(noise)) * plan.gain[plan.self_now, None]
+            w[plan.self_now] = (
+                _unit(_unit(tmpl) + spec.self_noise * _unit(noise)) * plan.gain[plan.self_now, None]
+            )
         w = w * (3.0 if layer == 0 else np.sqrt(plan.n_in) * 0.5)
         b = plan.bias.copy()
         w[plan.dead] = 0.0
@@ -195,8 +205,12 @@ def _drift(spec: SyntheticSpec, plans: list[_LayerPlan], switch: bool, rng: np.r
             _regroup(spec, plan, rng)
 
 
-def _state_dict(spec: SyntheticSpec, layers: list[tuple[np.ndarray, np.ndarray]], head: np.ndarray,
-                perms: list[np.ndarray]) -> dict[str, torch.Tensor]:  # fmt: skip
+def _state_dict(
+    spec: SyntheticSpec,
+    layers: list[tuple[np.ndarray, np.ndarray]],
+    head: np.ndarray,
+    perms: list[np.ndarray],
+) -> dict[str, torch.Tensor]:
     state: dict[str, torch.Tensor] = {}
     prev = None
     for i, ((w, b), perm) in enumerate(zip(layers, perms, strict=True)):
@@ -232,9 +246,18 @@ def write_synthetic_run(path: str | Path, spec: SyntheticSpec | None = None, **o
     }
     curriculum = {"name": spec.curriculum, "behaviors": list(spec.behaviors), "cycles": spec.cycles}
     manifest = rundir.new_manifest(
-        seed=spec.seed, robot=robot, network=net_spec, curriculum=curriculum, extra={"synthetic": asdict(spec)}
+        seed=spec.seed,
+        robot=robot,
+        network=net_spec,
+        curriculum=curriculum,
+        extra={"synthetic": asdict(spec)},
     )
-    hydra_cfg = {"seed": spec.seed, "robot": {"name": spec.robot}, "curriculum": curriculum, "synthetic": True}
+    hydra_cfg = {
+        "seed": spec.seed,
+        "robot": {"name": spec.robot},
+        "curriculum": curriculum,
+        "synthetic": True,
+    }
     atomic_write_bytes(run / ".hydra" / "config.yaml", yaml.safe_dump(hydra_cfg, sort_keys=False).encode())
 
     index = 0
@@ -246,10 +269,14 @@ def write_synthetic_run(path: str | Path, spec: SyntheticSpec | None = None, **o
                 _drift(spec, plans, switch, rng)
             prev_behavior = behavior
             layers = _weights(spec, plans, cycle)
-            perms = [rng.permutation(spec.width) if spec.shuffle_units else np.arange(spec.width) for _ in layers]
+            perms = [
+                rng.permutation(spec.width) if spec.shuffle_units else np.arange(spec.width) for _ in layers
+            ]
             inverse = [np.argsort(p) for p in perms]
             state = _state_dict(spec, layers, head, perms)
-            obs = (rng.standard_normal((spec.states_per_checkpoint, spec.obs_dim)) + means[behavior]).astype(np.float32)
+            obs = (rng.standard_normal((spec.states_per_checkpoint, spec.obs_dim)) + means[behavior]).astype(
+                np.float32
+            )
             net = PolicyNet(net_spec)
             net.load_state_dict(state)
             actions = net.act_deterministic(torch.from_numpy(obs)).numpy()
@@ -262,8 +289,16 @@ def write_synthetic_run(path: str | Path, spec: SyntheticSpec | None = None, **o
                 }
                 for i, plan in enumerate(plans)
             }
-            meta = {"index": index, "cycle": cycle, "behavior": behavior, "attempt": 0, "seed": spec.seed + index,
-                    "env_steps": 1000 * (index + 1), "status": status, "synthetic": truth}  # fmt: skip
+            meta = {
+                "index": index,
+                "cycle": cycle,
+                "behavior": behavior,
+                "attempt": 0,
+                "seed": spec.seed + index,
+                "env_steps": 1000 * (index + 1),
+                "status": status,
+                "synthetic": truth,
+            }
             reference = {
                 "observations": obs,
                 "joint_pos": np.clip(obs[:, : spec.act_dim] * 0.3, -1.0, 1.0).astype(np.float32),
@@ -273,8 +308,14 @@ def write_synthetic_run(path: str | Path, spec: SyntheticSpec | None = None, **o
             rundir.write_checkpoint(run, rel, actor=state, critic=None, meta=meta, reference=reference)
             attempt = {"attempt": 0, "status": status, "checkpoint": rel}
             manifest["phases"].append(
-                {"index": index, "cycle": cycle, "behavior": behavior, "status": status,
-                 "checkpoint": rel if status == rundir.SUCCESS else None, "attempts": [attempt]}  # fmt: skip
+                {
+                    "index": index,
+                    "cycle": cycle,
+                    "behavior": behavior,
+                    "status": status,
+                    "checkpoint": rel if status == rundir.SUCCESS else None,
+                    "attempts": [attempt],
+                }
             )
             index += 1
     manifest["next_phase"] = index

@@ -63,11 +63,13 @@ def play(cfg: ReplayAppConfig) -> int:
             log.warning(f"pre-flight: {line}")
         if report.clamped_frames == 0:
             log.error(
-                f"refused: {len(report.violations)} limit violations in the tape (listed above); nothing was sent. "
+                f"refused: {len(report.violations)} limit violation(s) in the tape (listed above); nothing was sent. "
                 "Fix the tape or calibration, or pass safety.on_violation=clamp"
             )
             return REFUSED
-        log.warning(f"pre-flight: clamped {report.clamped_frames} of {report.num_frames} frames to the limits")
+        log.warning(
+            f"pre-flight: clamped {report.clamped_frames} of {report.num_frames} frames to the limits"
+        )
     else:
         log.info(f"pre-flight: all {tape.num_frames} frames inside every window and step bound")
     try:

@@ -52,8 +52,13 @@ class ServoBus(ABC):
     def _discard_input(self) -> None:
         self.reader.clear()
 
+    @abstractmethod
+    def drain(self) -> None:
+        """Wait until written bytes have left (before closing, so a last torque off is not lost)."""
+
     def close(self) -> None:
-        """Release the transport."""
+        """Release the transport (subclasses close their port; the base drops buffered bytes)."""
+        self.reader.clear()
 
     def __enter__(self) -> ServoBus:
         return self
@@ -96,7 +101,9 @@ class ServoBus(ABC):
                 # only this servo was asked, so a garbled frame in the reply window is its answer
                 problem = f"servo {servo_id}: answered {command.name} with a bad checksum"
             else:
-                problem = f"servo {servo_id}: no answer to {command.name} within {self.timeout_s * 1000:.0f} ms"
+                problem = (
+                    f"servo {servo_id}: no answer to {command.name} within {self.timeout_s * 1000:.0f} ms"
+                )
         raise BusError(problem, servo_id)
 
     def read_position(self, servo_id: int) -> int:
@@ -138,7 +145,13 @@ class ServoBus(ABC):
 
     def torque_off(self, servo_ids: Iterable[int]) -> None:
         """Unload every servo, addressed one by one and then by broadcast in case an id is wrong."""
-        self.send([*(P.load_or_unload_write(i, False) for i in servo_ids), P.load_or_unload_write(BROADCAST_ID, False)])
+        self.send(
+            [
+                *(P.load_or_unload_write(i, False) for i in servo_ids),
+                P.load_or_unload_write(BROADCAST_ID, False),
+            ]
+        )
+        self.drain()
 
 
 class SerialBus(ServoBus):
@@ -149,7 +162,9 @@ class SerialBus(ServoBus):
         self.port = port
         try:
             # short read slices so a reply deadline is kept to within a few ms
-            self.serial = serial.serial_for_url(port, baudrate=baud, timeout=min(timeout_s, 0.005), write_timeout=1.0)
+            self.serial = serial.serial_for_url(
+                port, baudrate=baud, timeout=min(timeout_s, 0.005), write_timeout=1.0
+            )
         except (serial.SerialException, ValueError, OSError) as exc:
             raise BusError(f"cannot open servo bus {port!r}: {exc}") from None
 
@@ -165,6 +180,13 @@ class SerialBus(ServoBus):
         except (serial.SerialException, OSError) as exc:
             raise BusError(f"read from {self.port} failed: {exc}") from None
 
+    def drain(self) -> None:
+        """Block until the OS has sent every written byte (tcdrain)."""
+        try:
+            self.serial.flush()
+        except (serial.SerialException, OSError) as exc:
+            raise BusError(f"{self.port}: {exc}") from None
+
     def _discard_input(self) -> None:
         try:
             self.serial.reset_input_buffer()
@@ -174,6 +196,7 @@ class SerialBus(ServoBus):
 
     def close(self) -> None:
         """Close the port."""
+        super().close()
         if self.serial.is_open:
             self.serial.close()
 
@@ -189,6 +212,9 @@ class SimulatedBus(ServoBus):
 
     def _write(self, data: bytes) -> None:
         self._rx += self.chain.handle(data)
+
+    def drain(self) -> None:
+        """Nothing to wait for: the chain consumed every byte when it was written."""
 
     def _read(self) -> bytes:
         if not self._rx:

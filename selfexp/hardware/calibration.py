@@ -54,14 +54,18 @@ class ServoCalibration:
         if self.sign not in (1, -1):
             raise CalibrationError(f"{where}: sign must be 1 or -1, not {self.sign}")
         if not (math.isfinite(self.counts_per_rad) and self.counts_per_rad > 0):
-            raise CalibrationError(f"{where}: counts_per_rad must be a positive number, not {self.counts_per_rad}")
+            raise CalibrationError(
+                f"{where}: counts_per_rad must be a positive number, not {self.counts_per_rad}"
+            )
         if not POSITION_MIN <= self.min < self.max <= POSITION_MAX:
             raise CalibrationError(
                 f"{where}: window min={self.min} max={self.max} must satisfy "
                 f"{POSITION_MIN} <= min < max <= {POSITION_MAX}"
             )
         if not self.min <= self.neutral <= self.max:
-            raise CalibrationError(f"{where}: neutral {self.neutral} is outside its window [{self.min}, {self.max}]")
+            raise CalibrationError(
+                f"{where}: neutral {self.neutral} is outside its window [{self.min}, {self.max}]"
+            )
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,9 @@ class Calibration:
                 parts.append(f"tape lacks {', '.join(missing)}")
             if extra:
                 parts.append(f"calibration has no servo for {', '.join(extra)}")
-            raise CalibrationError(f"tape joints do not match {self.source or 'the calibration'}: {'; '.join(parts)}")
+            raise CalibrationError(
+                f"tape joints do not match {self.source or 'the calibration'}: {'; '.join(parts)}"
+            )
         return [list(joint_names).index(j) for j in self.joints]
 
     def to_counts(self, q: np.ndarray, joint_names: tuple[str, ...] | list[str]) -> np.ndarray:
@@ -184,5 +190,7 @@ def load_calibration(path: str | os.PathLike) -> Calibration:
     if not isinstance(servos, list):
         raise CalibrationError(f"{source}: servos must be a list with one entry per joint")
     return Calibration(
-        robot=data["robot"], servos=tuple(_servo_from(e, n, source) for n, e in enumerate(servos)), source=source
+        robot=data["robot"],
+        servos=tuple(_servo_from(e, n, source) for n, e in enumerate(servos)),
+        source=source,
     )

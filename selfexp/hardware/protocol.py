@@ -70,7 +70,10 @@ class Packet:
             raise ProtocolError(f"{len(self.params)} parameter bytes (at most {MAX_PARAMS})")
 
     def __repr__(self) -> str:
-        name = Command(self.command).name if self.command in Command._value2member_map_ else str(self.command)
+        try:
+            name = Command(self.command).name
+        except ValueError:
+            name = str(self.command)
         return f"Packet(id={self.servo_id}, {name}, params={self.params.hex(' ') or '-'})"
 
 
@@ -121,7 +124,9 @@ def _check_time(time_ms: int) -> int:
 
 def move_time_write(servo_id: int, position: int, time_ms: int) -> Packet:
     """Move now to ``position`` (counts) over ``time_ms``."""
-    return Packet(servo_id, Command.MOVE_TIME_WRITE, u16(_check_position(position)) + u16(_check_time(time_ms)))
+    return Packet(
+        servo_id, Command.MOVE_TIME_WRITE, u16(_check_position(position)) + u16(_check_time(time_ms))
+    )
 
 
 def move_time_wait_write(servo_id: int, position: int, time_ms: int) -> Packet:
@@ -151,7 +156,9 @@ def read_request(servo_id: int, command: Command) -> Packet:
 def parse_reply(command: Command, params: bytes) -> int:
     """The value a servo's reply carries: position (signed counts), voltage (mV), temperature (C), id, load."""
     if len(params) != REPLY_PARAMS[command]:
-        raise ProtocolError(f"{command.name} reply has {len(params)} parameter bytes, not {REPLY_PARAMS[command]}")
+        raise ProtocolError(
+            f"{command.name} reply has {len(params)} parameter bytes, not {REPLY_PARAMS[command]}"
+        )
     if command == Command.POS_READ:
         # the position is signed: a servo pushed past its end stop reads slightly negative
         return int.from_bytes(params, "little", signed=True)

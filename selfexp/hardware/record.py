@@ -144,11 +144,13 @@ def record(
             f"{checkpoint.path}: robot {manifest['robot']['name']!r} has joints with no counterpart on "
             f"{cfg.hardware_robot}: {', '.join(missing)}"
         )
-    log(f"recording {checkpoint.path} ({checkpoint.behavior}, cycle {checkpoint.cycle}): {cfg.steps} steps, seed {cfg.seed}")
+    log(
+        f"recording {checkpoint.path} ({checkpoint.behavior}, cycle {checkpoint.cycle}): {cfg.steps} steps, seed {cfg.seed}"
+    )
     data, dt = rollout(checkpoint, manifest, cfg.steps, cfg.seed)
     meta = make_meta(
         manifest["robot"]["name"],
-        str(checkpoint.path),
+        str(checkpoint.path.resolve()),
         hardware_robot=cfg.hardware_robot,
         behavior=checkpoint.behavior,
         cycle=checkpoint.cycle,
@@ -162,7 +164,9 @@ def record(
     excursions = range_excursions(tape, cfg.hardware_robot)
     tape.meta["range_excursions"] = [str(e) for e in excursions]
     path = save_tape(Path(out) if out else default_tape_path(checkpoint), tape)
-    log(f"wrote {path}: {tape.num_frames} frames x {len(joint_names)} joints, dt {dt:.4f} s ({tape.duration_s:.1f} s)")
+    log(
+        f"wrote {path}: {tape.num_frames} frames x {len(joint_names)} joints, dt {dt:.4f} s ({tape.duration_s:.1f} s)"
+    )
     if excursions:
         log(f"{len(excursions)} joints leave {cfg.hardware_robot}'s ranges:")
         for e in excursions:

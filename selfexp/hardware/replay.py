@@ -99,16 +99,22 @@ def check_servos(bus: ServoBus, calibration: Calibration, safety: SafetyConfig, 
         pos = bus.read_position(s.id)
         vin = bus.read_voltage(s.id)
         temp = bus.read_temperature(s.id)
-        log(f"servo {s.id:3d} {s.joint:<18s} at {pos:4d} counts  {vin:5.2f} V  {temp:3d} C  window [{s.min}, {s.max}]")
+        log(
+            f"servo {s.id:3d} {s.joint:<18s} at {pos:4d} counts  {vin:5.2f} V  {temp:3d} C  window [{s.min}, {s.max}]"
+        )
         if not s.min <= pos <= s.max:
             raise SafetyError(
                 f"servo {s.id} ({s.joint}) reads {pos}, outside its window [{s.min}, {s.max}]: "
                 "move it into the window by hand (torque is off) and start again"
             )
         if vin < safety.min_voltage_v:
-            raise SafetyError(f"servo {s.id} ({s.joint}): {vin:.2f} V is below safety.min_voltage_v={safety.min_voltage_v}")
+            raise SafetyError(
+                f"servo {s.id} ({s.joint}): {vin:.2f} V is below safety.min_voltage_v={safety.min_voltage_v}"
+            )
         if temp > safety.max_temperature_c:
-            raise SafetyError(f"servo {s.id} ({s.joint}): {temp} C is above safety.max_temperature_c={safety.max_temperature_c}")
+            raise SafetyError(
+                f"servo {s.id} ({s.joint}): {temp} C is above safety.max_temperature_c={safety.max_temperature_c}"
+            )
         positions[s.id] = pos
     return positions
 
@@ -166,10 +172,16 @@ def stream(
         start = check_servos(bus, calibration, safety, log)
         guard = SafetyGuard(calibration, safety.max_step_counts, start)
         ramp_frames = ramp(
-            np.array([start[i] for i in ids]), counts[0], options.rate_hz, options.ramp_s, safety.max_step_counts
+            np.array([start[i] for i in ids]),
+            counts[0],
+            options.rate_hz,
+            options.ramp_s,
+            safety.max_step_counts,
         )
         result.ramp_frames = len(ramp_frames)
-        log(f"ramp: {len(ramp_frames)} frames to the first pose; then {len(counts)} frames at {options.rate_hz:g} Hz")
+        log(
+            f"ramp: {len(ramp_frames)} frames to the first pose; then {len(counts)} frames at {options.rate_hz:g} Hz"
+        )
         bus.set_torque(ids, True)
         frames = np.concatenate([ramp_frames, counts]) if len(ramp_frames) else counts
         next_t = time.perf_counter()
@@ -237,6 +249,8 @@ def summary(result: ReplayResult, calibration: Calibration) -> str:
     if result.clamped_frames:
         parts.append(f"{result.clamped_frames} frames clamped")
     ids = calibration.ids
-    parts.append(f"torque off sent to servos {', '.join(map(str, ids))}" if result.torque_off else "TORQUE OFF FAILED")
+    parts.append(
+        f"torque off sent to servos {', '.join(map(str, ids))}" if result.torque_off else "TORQUE OFF FAILED"
+    )
     text = "; ".join(parts)
     return text + (f"\nreason: {result.reason}" if result.reason else "")

@@ -83,13 +83,17 @@ def find_violations(counts: np.ndarray, calibration: Calibration, max_step: int)
             excess = np.maximum(lo[k] - seg, seg - hi[k])
             w = a + int(np.argmax(excess))
             out.append(
-                Violation(servo.joint, servo.id, "window", a, b, w, int(col[w]), f"[{servo.min}, {servo.max}]")
+                Violation(
+                    servo.joint, servo.id, "window", a, b, w, int(col[w]), f"[{servo.min}, {servo.max}]"
+                )
             )
         # a step violation is reported at the frame it arrives at
         jumps = np.flatnonzero(steps[:, k] > max_step) + 1
         for a, b in _runs(jumps):
             w = a + int(np.argmax(steps[a - 1 : b, k]))
-            out.append(Violation(servo.joint, servo.id, "step", a, b, w, int(steps[w - 1, k]), f"{max_step} counts"))
+            out.append(
+                Violation(servo.joint, servo.id, "step", a, b, w, int(steps[w - 1, k]), f"{max_step} counts")
+            )
     return sorted(out, key=lambda v: (v.first_frame, v.servo_id, v.kind))
 
 
@@ -115,7 +119,9 @@ def preflight(
     clamped = clamp(counts, calibration, max_step)
     report.clamped_frames = int(np.any(clamped != counts, axis=1).sum())
     if find_violations(clamped, calibration, max_step):
-        raise SafetyError("clamping left counts outside the limits (a calibration window narrower than one step?)")
+        raise SafetyError(
+            "clamping left counts outside the limits (a calibration window narrower than one step?)"
+        )
     return clamped, report
 
 

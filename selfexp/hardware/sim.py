@@ -19,9 +19,13 @@ import time
 import tty
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from selfexp.hardware import protocol as P
 from selfexp.hardware.protocol import BROADCAST_ID, Command, Packet, PacketReader
+
+if TYPE_CHECKING:
+    from selfexp.hardware.calibration import Calibration
 
 FAULTS = ("silent", "bad_checksum", "wrong_id")
 
@@ -175,7 +179,9 @@ class ServoChain:
             Command.TEMP_READ: lambda: bytes((servo.temp_c,)),
             Command.ID_READ: lambda: bytes((servo.servo_id,)),
             Command.LOAD_OR_UNLOAD_READ: lambda: bytes((int(servo.loaded),)),
-            Command.MOVE_TIME_READ: lambda: P.u16(round(servo._target)) + P.u16(round(servo._duration * 1000)),
+            Command.MOVE_TIME_READ: lambda: (
+                P.u16(round(servo._target)) + P.u16(round(servo._duration * 1000))
+            ),
         }[Command(cmd)]()
         reply_id = servo.servo_id
         if fault == "wrong_id":
@@ -220,7 +226,9 @@ class PtyServoChain:
         # raw mode: no echo and no line editing, as a serial line; pyserial also sets this on open
         tty.setraw(self.slave)
         self.port = os.ttyname(self.slave)
-        self._thread = threading.Thread(target=serve_fd, args=(self.chain, self.master, self._stop), daemon=True)
+        self._thread = threading.Thread(
+            target=serve_fd, args=(self.chain, self.master, self._stop), daemon=True
+        )
         self._thread.start()
         return self
 
@@ -232,7 +240,9 @@ class PtyServoChain:
         os.close(self.master)
 
 
-def chain_for_calibration(calibration, offset_counts: int = 0, seed: int = 0, **kwargs) -> ServoChain:
+def chain_for_calibration(
+    calibration: Calibration, offset_counts: int = 0, seed: int = 0, **kwargs
+) -> ServoChain:
     """A chain with one servo per calibrated joint, resting near its neutral count."""
     rng = random.Random(seed)
     return ServoChain.from_positions(
@@ -250,7 +260,9 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     chain = chain_for_calibration(load_calibration(args.calibration), offset_counts=args.offset)
     with PtyServoChain(chain) as pty:
-        print(f"simulated servo chain on {pty.port}  (play with: python hardware_replay/play.py port={pty.port})")
+        print(
+            f"simulated servo chain on {pty.port}  (play with: python hardware_replay/play.py port={pty.port})"
+        )
         try:
             while True:
                 time.sleep(1.0)

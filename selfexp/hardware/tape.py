@@ -133,7 +133,9 @@ def load_tape(path: str | os.PathLike) -> Tape:
         )
     names, dt = data["joint_names"], data["dt"]
     if names.ndim != 1 or names.dtype.kind != "U":
-        raise TapeError(f"{src}: joint_names must be a 1-D array of strings (got {names.dtype} {names.shape})")
+        raise TapeError(
+            f"{src}: joint_names must be a 1-D array of strings (got {names.dtype} {names.shape})"
+        )
     if dt.shape != () or dt.dtype.kind != "f":
         raise TapeError(f"{src}: dt must be a scalar float (got {dt.dtype} {dt.shape})")
     return Tape(tuple(names.tolist()), float(dt), data["q"], meta, source=src)

@@ -25,10 +25,17 @@ MAX_STEP = 40
 
 
 def app(tmp_path, *overrides: str, timeout: float = 60, wait: bool = True):
-    cmd = [sys.executable, str(REPO / "hardware_replay" / "play.py"), f"hydra.run.dir={tmp_path / 'hydra'}", *overrides]
+    cmd = [
+        sys.executable,
+        str(REPO / "hardware_replay" / "play.py"),
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+        *overrides,
+    ]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     if not wait:
-        return subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        return subprocess.Popen(
+            cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
     return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout)
 
 
@@ -84,8 +91,15 @@ def test_default_run_plays_the_demo_on_the_simulated_bus(tmp_path):
 def test_replay_over_a_pseudo_terminal_follows_the_tape(tmp_path):
     tape = sine_tape(frames=100)
     with PtyServoChain(fake_chain()) as pty:
-        out = app(tmp_path, *files(tmp_path, tape), f"port={pty.port}", "rate_hz=250", "ramp_s=0.1",
-                  "feedback.monitor_every=5", f"safety.max_step_counts={MAX_STEP}")
+        out = app(
+            tmp_path,
+            *files(tmp_path, tape),
+            f"port={pty.port}",
+            "rate_hz=250",
+            "ramp_s=0.1",
+            "feedback.monitor_every=5",
+            f"safety.max_step_counts={MAX_STEP}",
+        )
         chain = pty.chain
     assert out.returncode == 0, out.stdout + out.stderr
     frames = assert_safe_and_unloaded(chain)
@@ -99,8 +113,14 @@ def test_injected_fault_stops_with_torque_off_and_names_the_servo(tmp_path):
     chain = fake_chain()
     chain.inject(2, "bad_checksum", after=30)
     with PtyServoChain(chain) as pty:
-        out = app(tmp_path, *files(tmp_path, sine_tape(frames=300)), f"port={pty.port}", "rate_hz=250",
-                  "ramp_s=0.1", "feedback.monitor_every=3")
+        out = app(
+            tmp_path,
+            *files(tmp_path, sine_tape(frames=300)),
+            f"port={pty.port}",
+            "rate_hz=250",
+            "ramp_s=0.1",
+            "feedback.monitor_every=3",
+        )
     assert out.returncode == 1, out.stdout + out.stderr
     assert "servo 2: answered POS_READ with a bad checksum" in out.stdout
     assert "STOPPED" in out.stdout
@@ -111,8 +131,14 @@ def test_injected_fault_stops_with_torque_off_and_names_the_servo(tmp_path):
 def test_ctrl_c_ends_with_torque_off(tmp_path):
     chain = fake_chain()
     with PtyServoChain(chain) as pty:
-        proc = app(tmp_path, *files(tmp_path, sine_tape(frames=2000)), f"port={pty.port}", "rate_hz=200",
-                   "ramp_s=0.1", wait=False)
+        proc = app(
+            tmp_path,
+            *files(tmp_path, sine_tape(frames=2000)),
+            f"port={pty.port}",
+            "rate_hz=200",
+            "ramp_s=0.1",
+            wait=False,
+        )
         deadline = time.monotonic() + 30
         while len(chain.packets(Command.MOVE_START)) < 40 and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -128,15 +154,23 @@ def test_preflight_refuses_a_tape_that_leaves_the_window(tmp_path):
         out = app(tmp_path, *files(tmp_path, sine_tape(frames=60, amplitude=1.5)), f"port={pty.port}")
         received = pty.chain.packets()
     assert out.returncode == 2, out.stdout + out.stderr
-    assert re.search(r"pre-flight: a_hip \(servo 1\): frames \d+-\d+ leave the window \[300, 700\]", out.stdout)
+    assert re.search(
+        r"pre-flight: a_hip \(servo 1\): frames \d+-\d+ leave the window \[300, 700\]", out.stdout
+    )
     assert "nothing was sent" in out.stdout
     assert received == []  # refused before the port was even opened
 
 
 def test_clamp_mode_plays_and_reports(tmp_path):
     with PtyServoChain(fake_chain()) as pty:
-        out = app(tmp_path, *files(tmp_path, sine_tape(frames=60, amplitude=1.5)), f"port={pty.port}",
-                  "safety.on_violation=clamp", "rate_hz=250", "ramp_s=0.1")
+        out = app(
+            tmp_path,
+            *files(tmp_path, sine_tape(frames=60, amplitude=1.5)),
+            f"port={pty.port}",
+            "safety.on_violation=clamp",
+            "rate_hz=250",
+            "ramp_s=0.1",
+        )
         chain = pty.chain
     assert out.returncode == 0, out.stdout + out.stderr
     assert re.search(r"clamped \d+ of 60 frames", out.stdout)
@@ -154,8 +188,13 @@ def test_nan_frame_is_refused(tmp_path):
     q = sine_tape().q.copy()
     q[5, 1] = np.nan
     path = tmp_path / "nan.npz"
-    np.savez(path, joint_names=np.array(JOINTS), dt=np.array(0.02), q=q,
-             meta=np.array(json.dumps({"schema_version": SCHEMA_VERSION})))
+    np.savez(
+        path,
+        joint_names=np.array(JOINTS),
+        dt=np.array(0.02),
+        q=q,
+        meta=np.array(json.dumps({"schema_version": SCHEMA_VERSION})),
+    )
     out = app(tmp_path, f"tape={path}", f"calibration={write_calibration(tmp_path / 'cal.yaml', CAL)}")
     assert out.returncode == 2
     assert "frame 5, joint b_hip: angle is nan" in out.stdout
@@ -171,3 +210,25 @@ def test_unknown_port_is_refused(tmp_path):
     out = app(tmp_path, "port=/dev/does-not-exist")
     assert out.returncode == 2
     assert "cannot open servo bus '/dev/does-not-exist'" in out.stdout
+
+
+def test_app_against_another_program_on_the_far_side_of_a_pty(tmp_path):
+    """`python -m selfexp.hardware.sim` serves a simulated robot on a pty, as a real robot would sit on /dev/ttyUSB0."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    sim = subprocess.Popen(
+        [sys.executable, "-u", "-m", "selfexp.hardware.sim"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        port = re.search(r"simulated servo chain on (\S+)", sim.stdout.readline()).group(1)
+        out = app(tmp_path, f"port={port}", "rate_hz=200", "ramp_s=0.1")
+    finally:
+        sim.send_signal(signal.SIGINT)
+        tail, _ = sim.communicate(timeout=10)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "completed: 150/150 frames" in out.stdout
+    received = int(re.search(r"received (\d+) packets", tail).group(1))
+    assert received > 150 * 9  # 8 wait-writes and a MOVE_START per frame, plus reads and torque off

@@ -1,0 +1,60 @@
+"""Shared fixtures: a finished smoke-profile training run, made once per test session."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def app_env(**extra: str) -> dict[str, str]:
+    """Environment for app subprocesses: offline W&B, no GUI, the repo importable."""
+    env = dict(os.environ)
+    env.update(
+        {
+            "WANDB_MODE": "offline",
+            "WANDB_SILENT": "true",
+            "MUJOCO_GL": env.get("MUJOCO_GL", "egl"),
+            "HYDRA_FULL_ERROR": "0",
+            "PYTHONPATH": str(ROOT) + os.pathsep + env.get("PYTHONPATH", ""),
+        }
+    )
+    env.pop("WANDB_API_KEY", None)
+    env.update(extra)
+    return env
+
+
+def run_app(script: str, *args: str, cwd: Path, timeout: float = 600, check: bool = True, **env_extra: str):
+    """Run one of the apps (`launch/train.py`, ...) in a subprocess and return the CompletedProcess."""
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / script), *args],
+        cwd=cwd,
+        env=app_env(**env_extra),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{script} {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory) -> Path:
+    """Path of a finished `launch/train.py profile=smoke` run directory (quadruped, walk->wiggle->bob x2)."""
+    root = tmp_path_factory.mktemp("smoke")
+    run_dir = root / "run"
+    run_app(
+        "launch/train.py",
+        "profile=smoke",
+        "logger=csv",
+        f"runs_root={root}",
+        f"hydra.run.dir={run_dir}",
+        cwd=root,
+    )
+    return run_dir

@@ -1,0 +1,255 @@
+"""The training app end to end: smoke run, reload and reproduce, resume, retries, sweeps and errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from selfexp import rundir
+from selfexp.envs import deterministic_rollout, make_env
+from selfexp.sweeps import expand_ranges
+from tests.conftest import ROOT, app_env, run_app
+
+
+def test_smoke_profile_end_to_end_and_checkpoints_reproduce_their_reference_states(smoke_run):
+    m = rundir.read_manifest(smoke_run)
+    assert m["status"] == "finished"
+    assert [p["behavior"] for p in m["phases"]] == ["walk", "wiggle", "bob"] * 2
+    assert [p["cycle"] for p in m["phases"]] == [0, 0, 0, 1, 1, 1]
+    assert m["robot"]["name"] == "quadruped" and m["robot"]["obs_dim"] == 36
+    assert m["network"]["hidden_layers"] == ["hidden_0", "hidden_1"]
+    assert (smoke_run / ".hydra" / "config.yaml").is_file()
+    assert set(m["random_returns"]) == {"walk", "wiggle", "bob"}
+    ckpts = rundir.checkpoints(smoke_run)
+    assert len(ckpts) == 6
+    for ck in ckpts:
+        meta = ck.meta
+        assert meta["behavior"] == ck.behavior and meta["status"] == "success"
+        assert meta["env_steps"] > 0 and meta["updates"] > 0
+        assert set(meta["return_windows"]) >= {"mu_prev", "mu_recent", "sigma", "plateaued"}
+        net = rundir.load_actor(ck.path, m)
+        ref = ck.reference()
+        env = make_env("quadruped", ck.behavior, num_envs=1, seed=0, max_episode_steps=m["robot"]["max_episode_steps"])
+        again = deterministic_rollout(env, net, len(ref["observations"]), int(ref["seed"]))
+        np.testing.assert_allclose(again["observations"], ref["observations"], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(again["joint_pos"], ref["joint_pos"], rtol=0, atol=1e-6)
+        # joint angles are radians inside the robot's ranges, not normalised positions
+        lo, hi = np.array(m["robot"]["joint_lower"]), np.array(m["robot"]["joint_upper"])
+        assert np.all(ref["joint_pos"] >= lo - 0.05) and np.all(ref["joint_pos"] <= hi + 0.05)
+    # phases carried the actor: every phase after the first started from the previous accepted checkpoint
+    for prev, ck in zip(ckpts, ckpts[1:], strict=False):
+        assert ck.meta["incoming"] == str(prev.path.relative_to(smoke_run))
+
+
+def test_weights_differ_between_phases_and_reference_files_need_no_pickle(smoke_run):
+    ckpts = rundir.checkpoints(smoke_run)
+    w0 = rundir.load_actor(ckpts[0].path).hidden_0.linear.weight
+    w1 = rundir.load_actor(ckpts[1].path).hidden_0.linear.weight
+    assert not torch.equal(w0, w1)
+    with np.load(ckpts[0].path / rundir.REFERENCE_FILE, allow_pickle=False) as z:
+        assert z["observations"].dtype == np.float32 and z["observations"].shape[1] == 36
+
+
+def test_finished_run_does_nothing_and_says_so(smoke_run):
+    before = {p: p.stat().st_mtime_ns for p in smoke_run.rglob("*.safetensors")}
+    proc = run_app(
+        "launch/train.py", "profile=smoke", "logger=none", f"hydra.run.dir={smoke_run}", cwd=smoke_run.parent
+    )
+    assert "run already finished" in proc.stdout
+    assert before == {p: p.stat().st_mtime_ns for p in smoke_run.rglob("*.safetensors")}
+
+
+def test_incompatible_run_directory_is_refused(smoke_run, tmp_path):
+    proc = run_app(
+        "launch/train.py",
+        "profile=smoke",
+        "logger=none",
+        "network.width=64",
+        f"hydra.run.dir={smoke_run}",
+        cwd=tmp_path,
+        check=False,
+    )
+    assert proc.returncode != 0
+    assert "network differs (width: saved 150 vs requested 64)" in proc.stderr + proc.stdout
+    manifest = json.loads((smoke_run / "manifest.json").read_text())
+    manifest["schema_version"] = 99
+    other = tmp_path / "future"
+    other.mkdir()
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(rundir.RunDirError, match="schema version 99 is not supported"):
+        rundir.read_manifest(other)
+
+
+def _start_training(run_dir: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, str(ROOT / "launch/train.py"), "profile=smoke", "logger=none",
+         f"hydra.run.dir={run_dir}", *extra],
+        cwd=run_dir.parent,
+        env=app_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait_for_phases(run_dir: Path, proc: subprocess.Popen, n: int, timeout: float = 300) -> None:
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        mpath = run_dir / "manifest.json"
+        if mpath.is_file():
+            try:
+                if json.loads(mpath.read_text())["next_phase"] >= n:
+                    return
+            except json.JSONDecodeError:
+                pytest.fail("manifest.json was read half-written")
+        if proc.poll() is not None:
+            pytest.fail(f"training exited early: {proc.stderr.read()}")
+        time.sleep(0.02)
+    pytest.fail("training did not reach the phase in time")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
+def test_killed_or_interrupted_run_resumes_without_training_a_phase_twice(tmp_path, sig):
+    run_dir = tmp_path / "run"
+    proc = _start_training(run_dir)
+    _wait_for_phases(run_dir, proc, 1)
+    proc.send_signal(sig)
+    _out, err = proc.communicate(timeout=120)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130
+        assert "rerun the same command to resume" in err
+    done = json.loads((run_dir / "manifest.json").read_text())
+    finished = [p["attempts"][-1]["checkpoint"] for p in done["phases"]]
+    stamps = {c: (run_dir / c / "meta.json").stat().st_mtime_ns for c in finished}
+    proc2 = run_app("launch/train.py", "profile=smoke", "logger=none", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    if len(finished) < 6:
+        assert f"resuming {run_dir} at phase {len(finished)}/6" in proc2.stdout
+    m = rundir.read_manifest(run_dir)
+    assert m["status"] == "finished"
+    assert [p["index"] for p in m["phases"]] == list(range(6))
+    # phases finished before the kill were not trained again
+    assert stamps == {c: (run_dir / c / "meta.json").stat().st_mtime_ns for c in finished}
+    # nothing half-written was left behind
+    assert not [p for p in (run_dir / "phases").iterdir() if p.name.startswith(".")]
+
+
+def test_unreachable_threshold_retries_with_new_seeds_then_reverts(tmp_path):
+    run_dir = tmp_path / "run"
+    run_app(
+        "launch/train.py", "profile=smoke", "logger=none", "profile.cycles=1", "curriculum=walk_only",
+        "plateau.pass_return=1e9", f"hydra.run.dir={run_dir}", cwd=tmp_path,
+    )  # fmt: skip
+    m = rundir.read_manifest(run_dir)
+    assert [p["outcome"] for p in m["phases"]] == ["reverted"] * 3
+    for p in m["phases"]:
+        assert [a["attempt"] for a in p["attempts"]] == [0, 1, 2]
+        assert len({a["seed"] for a in p["attempts"]}) == 3
+        assert all(a["status"] == "failed" and "below the pass threshold" in a["reason"] for a in p["attempts"])
+        # every retry started from the same incoming weights: the reverted run's fresh start
+        metas = [json.loads((run_dir / a["checkpoint"] / "meta.json").read_text()) for a in p["attempts"]]
+        assert {mt["incoming"] for mt in metas} == {None}
+    assert m["incoming"] is None
+    assert rundir.checkpoints(run_dir) == []
+
+
+def test_accept_on_fail_carries_the_last_failed_attempt(tmp_path):
+    run_dir = tmp_path / "run"
+    run_app(
+        "launch/train.py", "profile=smoke", "logger=none", "profile.cycles=1", "curriculum=bob_only",
+        "plateau.pass_return=1e9", "plateau.max_retries=0", "plateau.on_fail=accept",
+        f"hydra.run.dir={run_dir}", cwd=tmp_path,
+    )  # fmt: skip
+    m = rundir.read_manifest(run_dir)
+    assert [p["outcome"] for p in m["phases"]] == ["accepted_failed"] * 3
+    metas = [json.loads((run_dir / p["checkpoint"] / "meta.json").read_text()) for p in m["phases"]]
+    assert metas[1]["incoming"] == m["phases"][0]["checkpoint"]
+    assert metas[2]["incoming"] == m["phases"][1]["checkpoint"]
+
+
+def test_nan_loss_fails_the_attempt_without_corrupting_the_checkpoint(tmp_path):
+    run_dir = tmp_path / "run"
+    run_app(
+        "launch/train.py", "profile=smoke", "logger=none", "profile.cycles=1", "curriculum=walk_only",
+        "plateau.max_retries=1", "behaviors.walk.weights.alive=inf", f"hydra.run.dir={run_dir}", cwd=tmp_path,
+    )  # fmt: skip
+    m = rundir.read_manifest(run_dir)
+    first = m["phases"][0]
+    assert [a["status"] for a in first["attempts"]] == ["failed", "failed"]
+    assert all(a["reason"].startswith("nan_loss") for a in first["attempts"])
+    for a in first["attempts"]:
+        net = rundir.load_actor(run_dir / a["checkpoint"], m)
+        assert all(torch.isfinite(p).all() for p in net.parameters())
+
+
+def test_seed_range_sweep_runs_three_jobs_with_seeds_0_1_2(tmp_path):
+    run_app("launch/train.py", "-m", "seed=0-2", "profile=smoke", "logger=wandb",
+                   "profile.cycles=1", f"runs_root={tmp_path}", cwd=tmp_path)  # fmt: skip
+    runs = sorted((tmp_path / "multirun" / "quadruped-walk_wiggle_bob-smoke").glob("*seed=*"))
+    assert [r.name for r in runs] == ["profile.cycles=1,seed=0", "profile.cycles=1,seed=1", "profile.cycles=1,seed=2"]
+    assert [rundir.read_manifest(r)["seed"] for r in runs] == [0, 1, 2]
+    for r in runs:
+        assert rundir.read_manifest(r)["status"] == "finished"
+        # one offline W&B run per job, next to its run directory
+        assert len(list((r / "wandb").glob("offline-run-*/run-*.wandb"))) == 1
+
+
+def test_two_job_sweep_through_the_joblib_launcher(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    run_app("launch/train.py", "-m", "seed=3,4", "profile=smoke", "logger=none", "profile.cycles=1",
+            "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"runs_root={tmp_path}", cwd=tmp_path)  # fmt: skip
+    runs = sorted((tmp_path / "multirun" / "quadruped-walk_wiggle_bob-smoke").glob("*seed=*"))
+    assert [rundir.read_manifest(r)["seed"] for r in runs] == [3, 4]
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("robot=hexapd", "Could not find 'robot/hexapd'"),
+        ("network.width=-3", "network.width=-3: must be >= 1"),
+        ("network.widht=64", "Could not override 'network.widht'"),
+        ("network.activation=gelu", "network.activation='gelu': choose one of relu, elu, tanh, leaky_relu"),
+        ("curriculum=walk_jump", "Could not find 'curriculum/walk_jump'"),
+    ],
+)
+def test_wrong_overrides_fail_at_start_up_with_a_clear_message(tmp_path, override, message):
+    proc = run_app("launch/train.py", "profile=smoke", "logger=none", override, f"runs_root={tmp_path}",
+                   cwd=tmp_path, check=False)  # fmt: skip
+    assert proc.returncode != 0
+    err = proc.stderr + proc.stdout
+    assert message in err
+    assert "Traceback" not in err
+    # no work was done: no run manifest anywhere
+    assert not list(tmp_path.rglob("manifest.json"))
+
+
+def test_seed_range_grammar():
+    assert expand_ranges(["train.py", "-m", "seed=0-9"]) == ["train.py", "-m", "seed=range(0,10)"]
+    assert expand_ranges(["seed=2-4:2"]) == ["seed=range(2,5,2)"]
+    assert expand_ranges(["seed=range(0,10)", "seed=0,1,2", "runs_root=a-b"]) == [
+        "seed=range(0,10)",
+        "seed=0,1,2",
+        "runs_root=a-b",
+    ]
+    assert expand_ranges(["network.width=100-250:50"]) == ["network.width=range(100,251,50)"]
+    with pytest.raises(SystemExit, match="below its start"):
+        expand_ranges(["seed=9-0"])
+
+
+def test_no_checkpoint_is_loaded_with_pickle():
+    offenders = []
+    for path in list((ROOT / "selfexp").rglob("*.py")) + list((ROOT / "launch").rglob("*.py")):
+        text = path.read_text()
+        if "torch.load(" in text and "weights_only=True" not in text:
+            offenders.append(str(path))
+        if "import pickle" in text or "allow_pickle=True" in text:
+            offenders.append(str(path))
+    assert offenders == []
