@@ -68,7 +68,9 @@ class NetworkConfig:
         if self.width < 1:
             raise ValueError(f"network.width={self.width}: must be >= 1")
         if self.activation not in ACTIVATIONS:
-            raise ValueError(f"network.activation={self.activation!r}: choose one of {', '.join(ACTIVATIONS)}")
+            raise ValueError(
+                f"network.activation={self.activation!r}: choose one of {', '.join(ACTIVATIONS)}"
+            )
 
 
 @dataclass
@@ -88,6 +90,8 @@ class SACConfig:
     grad_clip: float = 1.0
     # what a phase inherits from the previous one: `actor` (the paper) or `actor_critic` (the authors' code)
     carry: str = "actor"
+    # run the SAC loss through torch.compile (removes most TorchRL overhead; ~30 s to compile per phase)
+    compile: bool = False
 
     def __post_init__(self) -> None:
         if self.carry not in CARRY_MODES:
@@ -126,7 +130,9 @@ class PlateauConfig:
         if self.window_episodes < 1:
             raise ValueError(f"plateau.window_episodes={self.window_episodes}: must be >= 1")
         if not 0 <= self.min_steps <= self.max_steps:
-            raise ValueError(f"plateau.min_steps={self.min_steps} must lie in [0, max_steps={self.max_steps}]")
+            raise ValueError(
+                f"plateau.min_steps={self.min_steps} must lie in [0, max_steps={self.max_steps}]"
+            )
         if self.max_retries < 0:
             raise ValueError(f"plateau.max_retries={self.max_retries}: must be >= 0")
 
@@ -167,7 +173,14 @@ class ProfileConfig:
     compile_env: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("cycles", "num_envs", "max_episode_steps", "steps_per_batch", "batch_size", "buffer_size"):
+        for name in (
+            "cycles",
+            "num_envs",
+            "max_episode_steps",
+            "steps_per_batch",
+            "batch_size",
+            "buffer_size",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"profile.{name}={getattr(self, name)}: must be >= 1")
         if self.updates_per_step < 0:

@@ -36,7 +36,9 @@ class NetworkSpec:
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"unknown activation {self.activation!r}; choose one of {sorted(ACTIVATIONS)}")
         if self.depth < 1 or self.width < 1:
-            raise ValueError(f"network depth and width must be >= 1 (got depth={self.depth}, width={self.width})")
+            raise ValueError(
+                f"network depth and width must be >= 1 (got depth={self.depth}, width={self.width})"
+            )
 
     @property
     def hidden_layer_names(self) -> list[str]:

@@ -15,6 +15,7 @@ import robot_assets
 # robots the training environment can drive (quadruped_hw is a check model for tapes, not trained)
 TRAINABLE_ROBOTS = ("quadruped", "hexapod")
 
+
 class RobotModelError(ValueError):
     """A robot model that does not compile or does not match its constants module."""
 
@@ -63,7 +64,9 @@ def compile_model(robot: str, xml_path: str | Path | None = None) -> RobotModel:
     for i in range(model.nu):
         jid = model.actuator_trnid[i, 0]
         if model.joint(jid).name != C.JOINT_NAMES[i]:
-            raise RobotModelError(f"robot {robot!r}: actuator {actuators[i]} drives joint {model.joint(jid).name}")
+            raise RobotModelError(
+                f"robot {robot!r}: actuator {actuators[i]} drives joint {model.joint(jid).name}"
+            )
         qpos_adr.append(model.jnt_qposadr[jid])
         dof_adr.append(model.jnt_dofadr[jid])
     jids = [model.joint(n).id for n in C.JOINT_NAMES]

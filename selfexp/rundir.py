@@ -239,6 +239,8 @@ def load_actor(path: str | os.PathLike, manifest: Mapping[str, Any] | None = Non
         net.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         first = str(exc).splitlines()[0]
-        raise RunDirError(f"{path / ACTOR_FILE}: weights do not fit the manifest's network ({first})") from None
+        raise RunDirError(
+            f"{path / ACTOR_FILE}: weights do not fit the manifest's network ({first})"
+        ) from None
     net.eval()
     return net

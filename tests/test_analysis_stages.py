@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from selfexp.analysis.activations import LayerState, alive_units, coactivation, layer_state, zscore_unit_norm
+from selfexp.analysis.activations import LayerState, cross_cosine, layer_state
 from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.matching import combine_neighbours, match_layers, percent_change
 from selfexp.analysis.pipeline import needed_pairs, pairings_of
@@ -81,11 +81,13 @@ def test_dead_units_are_excluded_and_counted():
     acts[:, 4] = 3.0  # constant: no variance either
     acts[:, 5] = 0.0
     acts[:5, 5] = 1e-7  # varies, but below min_std
-    st = layer_state(acts, min_std=1e-5, where="test")
+    st = layer_state(acts.clone(), min_std=1e-5, where="test")
     assert st.alive.tolist() == [0, 1, 3]
     assert (st.width, st.n_alive, st.n_dead) == (6, 3, 3)
     assert st.coact.shape == (3, 3)
-    assert alive_units(acts, min_std=0.0).tolist() == [0, 1, 3, 5]
+    # dead units keep a zero trace, so they can never be matched to anything
+    assert torch.all(st.zhat[:, [2, 4, 5]] == 0)
+    assert layer_state(acts.clone(), min_std=0.0, where="test").alive.tolist() == [0, 1, 3, 5]
 
 
 def test_a_layer_whose_every_unit_is_dead_is_refused():
@@ -96,9 +98,12 @@ def test_a_layer_whose_every_unit_is_dead_is_refused():
 def test_coactivation_is_the_pearson_correlation():
     rng = np.random.default_rng(2)
     x = rng.standard_normal((500, 5)) @ rng.standard_normal((5, 5)) + 4.0
-    r = coactivation(zscore_unit_norm(torch.from_numpy(x)))
-    np.testing.assert_allclose(r, np.corrcoef(x.T), atol=1e-5)
-    assert np.all(np.diag(r) == 1.0)
+    st = layer_state(torch.from_numpy(x).float(), min_std=1e-5, where="test")
+    np.testing.assert_allclose(st.coact, np.corrcoef(x.T), atol=1e-5)
+    assert np.all(np.diag(st.coact) == 1.0)
+    # the unit-norm traces give the same correlations, within a checkpoint and across two
+    np.testing.assert_allclose(cross_cosine(st, st), np.corrcoef(x.T), atol=1e-5)
+    np.testing.assert_allclose(st.zhat.norm(dim=0).numpy(), 1.0, atol=1e-5)
 
 
 def _state(x: np.ndarray) -> LayerState:

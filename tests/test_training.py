@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -38,7 +37,9 @@ def test_smoke_profile_end_to_end_and_checkpoints_reproduce_their_reference_stat
         assert set(meta["return_windows"]) >= {"mu_prev", "mu_recent", "sigma", "plateaued"}
         net = rundir.load_actor(ck.path, m)
         ref = ck.reference()
-        env = make_env("quadruped", ck.behavior, num_envs=1, seed=0, max_episode_steps=m["robot"]["max_episode_steps"])
+        env = make_env(
+            "quadruped", ck.behavior, num_envs=1, seed=0, max_episode_steps=m["robot"]["max_episode_steps"]
+        )
         again = deterministic_rollout(env, net, len(ref["observations"]), int(ref["seed"]))
         np.testing.assert_allclose(again["observations"], ref["observations"], rtol=0, atol=1e-6)
         np.testing.assert_allclose(again["joint_pos"], ref["joint_pos"], rtol=0, atol=1e-6)
@@ -91,8 +92,14 @@ def test_incompatible_run_directory_is_refused(smoke_run, tmp_path):
 
 def _start_training(run_dir: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, str(ROOT / "launch/train.py"), "profile=smoke", "logger=none",
-         f"hydra.run.dir={run_dir}", *extra],
+        [
+            sys.executable,
+            str(ROOT / "launch/train.py"),
+            "profile=smoke",
+            "logger=none",
+            f"hydra.run.dir={run_dir}",
+            *extra,
+        ],
         cwd=run_dir.parent,
         env=app_env(),
         stdout=subprocess.PIPE,
@@ -130,7 +137,9 @@ def test_killed_or_interrupted_run_resumes_without_training_a_phase_twice(tmp_pa
     done = json.loads((run_dir / "manifest.json").read_text())
     finished = [p["attempts"][-1]["checkpoint"] for p in done["phases"]]
     stamps = {c: (run_dir / c / "meta.json").stat().st_mtime_ns for c in finished}
-    proc2 = run_app("launch/train.py", "profile=smoke", "logger=none", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    proc2 = run_app(
+        "launch/train.py", "profile=smoke", "logger=none", f"hydra.run.dir={run_dir}", cwd=tmp_path
+    )
     if len(finished) < 6:
         assert f"resuming {run_dir} at phase {len(finished)}/6" in proc2.stdout
     m = rundir.read_manifest(run_dir)
@@ -153,7 +162,9 @@ def test_unreachable_threshold_retries_with_new_seeds_then_reverts(tmp_path):
     for p in m["phases"]:
         assert [a["attempt"] for a in p["attempts"]] == [0, 1, 2]
         assert len({a["seed"] for a in p["attempts"]}) == 3
-        assert all(a["status"] == "failed" and "below the pass threshold" in a["reason"] for a in p["attempts"])
+        assert all(
+            a["status"] == "failed" and "below the pass threshold" in a["reason"] for a in p["attempts"]
+        )
         # every retry started from the same incoming weights: the reverted run's fresh start
         metas = [json.loads((run_dir / a["checkpoint"] / "meta.json").read_text()) for a in p["attempts"]]
         assert {mt["incoming"] for mt in metas} == {None}
@@ -194,7 +205,11 @@ def test_seed_range_sweep_runs_three_jobs_with_seeds_0_1_2(tmp_path):
     run_app("launch/train.py", "-m", "seed=0-2", "profile=smoke", "logger=wandb",
                    "profile.cycles=1", f"runs_root={tmp_path}", cwd=tmp_path)  # fmt: skip
     runs = sorted((tmp_path / "multirun" / "quadruped-walk_wiggle_bob-smoke").glob("*seed=*"))
-    assert [r.name for r in runs] == ["profile.cycles=1,seed=0", "profile.cycles=1,seed=1", "profile.cycles=1,seed=2"]
+    assert [r.name for r in runs] == [
+        "profile.cycles=1,seed=0",
+        "profile.cycles=1,seed=1",
+        "profile.cycles=1,seed=2",
+    ]
     assert [rundir.read_manifest(r)["seed"] for r in runs] == [0, 1, 2]
     for r in runs:
         assert rundir.read_manifest(r)["status"] == "finished"

@@ -9,13 +9,13 @@ profile:
   updates_per_step: 4.0
   batch_size: 256
   buffer_size: 300000
-  warmup_steps: 8000
+  warmup_steps: 6144
   reference_steps: 250
   threads: 0
   log_every: 4000
 plateau:
-  min_steps: 40000
-  max_steps: 60000
+  min_steps: 24576
+  max_steps: 40960
   window_episodes: 32
   min_return: -1.0e9
   pass_return: -1.0e9

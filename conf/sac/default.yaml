@@ -10,3 +10,5 @@ target_tau: 0.003
 grad_clip: 1.0
 # actor (the paper) or actor_critic (what the authors' code carried between phases)
 carry: actor
+# torch.compile the SAC loss (faster updates after ~30 s of compilation per phase)
+compile: false

@@ -25,17 +25,31 @@ def build() -> mjcf.RootElement:
     root.default.geom.rgba = (0.2, 0.5, 0.8, 1.0)
     root.default.motor.ctrlrange = (-1.0, 1.0)
     root.default.motor.gear = (C.MAX_TORQUE,)
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", rgb1=(0.1, 0.2, 0.3),
-                   rgb2=(0.2, 0.3, 0.4), width=300, height=300)
+    root.asset.add(
+        "texture",
+        name="grid",
+        type="2d",
+        builtin="checker",
+        rgb1=(0.1, 0.2, 0.3),
+        rgb2=(0.2, 0.3, 0.4),
+        width=300,
+        height=300,
+    )
     grid = root.asset.add("material", name="grid", texture="grid", texrepeat=(40, 40), reflectance=0.2)
     root.worldbody.add("light", name="sun", pos=(0, 0, 5), dir=(0, 0, -1), directional=True)
-    root.worldbody.add("geom", name="floor", type="plane", size=(0, 0, 0.05), material=grid,
-                       contype=1, conaffinity=1)
+    root.worldbody.add(
+        "geom", name="floor", type="plane", size=(0, 0, 0.05), material=grid, contype=1, conaffinity=1
+    )
     torso = root.worldbody.add("body", name=C.TORSO_BODY, pos=(0, 0, C.NOMINAL_TORSO_HEIGHT + 0.02))
     torso.add("freejoint", name=C.ROOT_JOINT)
     torso.add("camera", name="track", mode="trackcom", pos=(0, -2.5, 1.0), xyaxes=(1, 0, 0, 0, 0.3, 1))
-    torso.add("geom", name="torso_geom", type="ellipsoid",
-              size=(C.TORSO_RADIUS, C.TORSO_RADIUS * 0.75, C.TORSO_HALF_HEIGHT), density=200.0)
+    torso.add(
+        "geom",
+        name="torso_geom",
+        type="ellipsoid",
+        size=(C.TORSO_RADIUS, C.TORSO_RADIUS * 0.75, C.TORSO_HALF_HEIGHT),
+        density=200.0,
+    )
     torso.add("site", name=C.IMU_SITE, pos=(0, 0, 0), size=(0.02,))
     for leg in C.LEGS:
         a = math.radians(C.LEG_ANGLES_DEG[leg])
@@ -44,21 +58,44 @@ def build() -> mjcf.RootElement:
         px, py = -uy, ux
         mount = (C.TORSO_RADIUS * ux, C.TORSO_RADIUS * 0.75 * uy, 0.0)
         coxa = torso.add("body", name=f"{leg}_coxa_link", pos=mount)
-        coxa.add("joint", name=f"{leg}_coxa", type="hinge", axis=(0, 0, 1), range=C.JOINT_RANGES[f"{leg}_coxa"])
-        coxa.add("geom", name=f"{leg}_coxa_geom", type="capsule", size=(0.04,),
-                 fromto=(0, 0, 0, C.COXA_LENGTH * ux, C.COXA_LENGTH * uy, 0))
+        coxa.add(
+            "joint", name=f"{leg}_coxa", type="hinge", axis=(0, 0, 1), range=C.JOINT_RANGES[f"{leg}_coxa"]
+        )
+        coxa.add(
+            "geom",
+            name=f"{leg}_coxa_geom",
+            type="capsule",
+            size=(0.04,),
+            fromto=(0, 0, 0, C.COXA_LENGTH * ux, C.COXA_LENGTH * uy, 0),
+        )
         femur = coxa.add("body", name=f"{leg}_femur_link", pos=(C.COXA_LENGTH * ux, C.COXA_LENGTH * uy, 0))
         # positive femur angle lifts the knee: rotation about -p raises the +u direction
-        femur.add("joint", name=f"{leg}_femur", type="hinge", axis=(-px, -py, 0),
-                  range=C.JOINT_RANGES[f"{leg}_femur"])
-        femur.add("geom", name=f"{leg}_femur_geom", type="capsule", size=(0.035,),
-                  fromto=(0, 0, 0, C.FEMUR_LENGTH * ux, C.FEMUR_LENGTH * uy, 0))
+        femur.add(
+            "joint",
+            name=f"{leg}_femur",
+            type="hinge",
+            axis=(-px, -py, 0),
+            range=C.JOINT_RANGES[f"{leg}_femur"],
+        )
+        femur.add(
+            "geom",
+            name=f"{leg}_femur_geom",
+            type="capsule",
+            size=(0.035,),
+            fromto=(0, 0, 0, C.FEMUR_LENGTH * ux, C.FEMUR_LENGTH * uy, 0),
+        )
         tibia = femur.add("body", name=f"{leg}_tibia_link", pos=(C.FEMUR_LENGTH * ux, C.FEMUR_LENGTH * uy, 0))
         # positive tibia angle folds the shin down
-        tibia.add("joint", name=f"{leg}_tibia", type="hinge", axis=(px, py, 0),
-                  range=C.JOINT_RANGES[f"{leg}_tibia"])
-        tibia.add("geom", name=f"{leg}_tibia_geom", type="capsule", size=(0.03,),
-                  fromto=(0, 0, 0, C.TIBIA_LENGTH * ux, C.TIBIA_LENGTH * uy, 0))
+        tibia.add(
+            "joint", name=f"{leg}_tibia", type="hinge", axis=(px, py, 0), range=C.JOINT_RANGES[f"{leg}_tibia"]
+        )
+        tibia.add(
+            "geom",
+            name=f"{leg}_tibia_geom",
+            type="capsule",
+            size=(0.03,),
+            fromto=(0, 0, 0, C.TIBIA_LENGTH * ux, C.TIBIA_LENGTH * uy, 0),
+        )
         tibia.add("site", name=f"{leg}_foot", pos=(C.TIBIA_LENGTH * ux, C.TIBIA_LENGTH * uy, 0), size=(0.02,))
     for name in C.JOINT_NAMES:
         root.actuator.add("motor", name=name, joint=name)

@@ -37,7 +37,11 @@ def build() -> mjcf.RootElement:
     torso = root.worldbody.add("body", name=C.TORSO_BODY, pos=(0, 0, C.NOMINAL_TORSO_HEIGHT))
     torso.add("freejoint", name=C.ROOT_JOINT)
     torso.add(
-        "geom", name="torso_geom", type="cylinder", size=(C.TORSO_RADIUS, C.TORSO_THICKNESS / 2), density=600.0
+        "geom",
+        name="torso_geom",
+        type="cylinder",
+        size=(C.TORSO_RADIUS, C.TORSO_THICKNESS / 2),
+        density=600.0,
     )
     torso.add("site", name=C.IMU_SITE, pos=(0, 0, 0), size=(0.01,))
     for leg, ((dx, dy), (ax, ay)) in _LEGS.items():

@@ -12,17 +12,13 @@ from selfexp import rundir
 from selfexp.analysis.errors import AnalysisError
 from selfexp.policy import PolicyNet
 
-# z-score guard of the authors' notebooks: (x - mean) / (std + 1e-8)
-Z_EPS = 1e-8
-
-
 @dataclass
 class LayerState:
     """One layer of one checkpoint: which units are alive, their unit-norm z-scored traces and R."""
 
     width: int
     alive: np.ndarray  # indices (into the layer's units) of the alive units, ascending
-    zhat: torch.Tensor  # T x n_alive, each column z-scored then scaled to unit norm (float32)
+    zhat: torch.Tensor  # T x width, alive columns z-scored then scaled to unit norm, dead columns 0 (float32)
     coact: np.ndarray  # n_alive x n_alive signed co-activation R (float64), diagonal 1
 
     @property
@@ -49,45 +45,44 @@ def layer_activations(net: PolicyNet, states: torch.Tensor, layers: Sequence[int
     return {i: out[names[i]] for i in layers}
 
 
-def alive_units(acts: torch.Tensor, min_std: float) -> np.ndarray:
-    """Indices of units whose activation std over the states (ddof 0) exceeds `min_std`."""
-    std = acts.double().std(dim=0, unbiased=False)
-    return torch.nonzero(std > min_std).flatten().cpu().numpy()
-
-
-def zscore_unit_norm(acts: torch.Tensor) -> torch.Tensor:
-    """Per-unit z-score (authors' guard), then each column scaled to unit norm so dot products are cosines."""
-    x = acts.double()
-    mean = x.mean(dim=0)
-    std = x.std(dim=0, unbiased=False)
-    std = torch.where(std < 1e-12, torch.ones_like(std), std)
-    z = (x - mean) / (std + Z_EPS)
-    norm = z.norm(dim=0)
-    norm = torch.where(norm > 0, norm, torch.ones_like(norm))
-    return (z / norm).float()
-
-
 def cosine_matrix(a: torch.Tensor, b: torch.Tensor) -> np.ndarray:
     """Cosines between the unit-norm columns of `a` and `b` (clipped to [-1, 1], NaN set to 0)."""
     sim = (a.T @ b).double().cpu().numpy()
     return np.clip(np.nan_to_num(sim, nan=0.0), -1.0, 1.0)
 
 
-def coactivation(zhat: torch.Tensor) -> np.ndarray:
-    """Signed co-activation R_ij = cos(z_i, z_j) (the Pearson correlation), diagonal set to 1."""
-    r = cosine_matrix(zhat, zhat)
-    r = 0.5 * (r + r.T)  # float32 products are symmetric only up to rounding
-    np.fill_diagonal(r, 1.0)
-    return r
+def cross_cosine(source: LayerState, target: LayerState) -> np.ndarray:
+    """Signed cosine between every alive source unit's trace and every alive target unit's trace."""
+    return cosine_matrix(source.zhat, target.zhat)[np.ix_(source.alive, target.alive)]
 
 
 def layer_state(acts: torch.Tensor, min_std: float, where: str) -> LayerState:
-    """Dead units out, z-score and co-activation of one layer; refuse a layer whose every unit is dead."""
-    alive = alive_units(acts, min_std)
+    """Dead units out, z-scored unit-norm traces and co-activation of one layer (`acts` is overwritten).
+
+    One centred Gram matrix gives everything: the per-unit std (dead when <= min_std, ddof 0), the
+    co-activation R = cos(z_i, z_j) (the Pearson correlation) and the scale that turns each centred column
+    into its unit-norm z-score. The authors' (x - mean) / (std + 1e-8) differs from this only by the 1e-8,
+    which the unit normalisation cancels. Dead units keep a zero column so no T-long copy is made.
+    """
+    x = acts if acts.dtype == torch.float32 else acts.float()
+    n_states = x.shape[0]
+    x.sub_(x.mean(dim=0))
+    gram = (x.T @ x).double()
+    sumsq = gram.diagonal().clamp_min(0.0)
+    std = (sumsq / n_states).sqrt()
+    alive_mask = std > min_std
+    alive = torch.nonzero(alive_mask).flatten().cpu().numpy()
     if alive.size == 0:
         raise AnalysisError(
             f"{where}: every unit is dead (activation std <= min_std={min_std} on all shared states); "
             "this layer cannot be analysed (leave it out with layers=[...])"
         )
-    zhat = zscore_unit_norm(acts[:, torch.from_numpy(alive).to(acts.device)])
-    return LayerState(width=int(acts.shape[1]), alive=alive, zhat=zhat, coact=coactivation(zhat))
+    norm = sumsq.sqrt()
+    scale = torch.where(alive_mask, 1.0 / norm.clamp_min(1e-300), torch.zeros_like(norm))
+    x.mul_(scale.to(x.dtype))
+    idx = torch.from_numpy(alive).to(gram.device)
+    sub = gram[idx][:, idx] * torch.outer(scale[idx], scale[idx])
+    coact = np.clip(np.nan_to_num(sub.cpu().numpy(), nan=0.0), -1.0, 1.0)
+    coact = 0.5 * (coact + coact.T)
+    np.fill_diagonal(coact, 1.0)
+    return LayerState(width=int(x.shape[1]), alive=alive, zhat=x, coact=coact)

@@ -240,7 +240,7 @@ def _per_cycle(rows: Sequence[dict], key: str) -> tuple[np.ndarray, np.ndarray, 
 def fig_cycles(structure: Structure, ckpt_rows: Sequence[dict], min_source_cycle: int) -> Figure:
     """Fig. 4: mean persistence (top) and subnetwork size (bottom) across cycles, medians with IQR bands."""
     n_l = len(structure.layers)
-    fig = Figure(figsize=(4.6 * n_l, 6.4))
+    fig = Figure(figsize=(4.6 * n_l, 6.4), layout="constrained")
     axes = fig.subplots(2, n_l, squeeze=False, sharex=True)
     conditions = [c for c in (CONTINUAL, CONTROL) if any(r.condition == c for r in structure.runs)]
     for li, name in enumerate(structure.layer_names):
@@ -293,7 +293,7 @@ def fig_change_heatmaps(structure: Structure, trans_rows: Sequence[dict]) -> Fig
     """Fig. 5: mean percent change per subnetwork (rows) and source cycle (columns), per condition and layer."""
     conditions = [c for c in (CONTINUAL, CONTROL) if any(r.condition == c for r in structure.runs)]
     scopes = list(structure.layer_names) + ([ALL_LAYERS] if len(structure.layers) > 1 else [])
-    fig = Figure(figsize=(4.2 * len(scopes), 1.9 * len(conditions) + 0.8))
+    fig = Figure(figsize=(4.2 * len(scopes), 2.2 * len(conditions) + 0.6), layout="constrained")
     axes = fig.subplots(len(conditions), len(scopes), squeeze=False)
     values = [r[k] for r in trans_rows for k in ("change_self", "change_task") if math.isfinite(r[k])]
     vmax = max(values) if values else 1.0
@@ -327,7 +327,7 @@ def fig_change_heatmaps(structure: Structure, trans_rows: Sequence[dict]) -> Fig
             ax.set_title(f"{cond} {scope}{extra}", fontsize=8)
             ax.set_xlabel("source cycle", fontsize=7)
     if image is not None:
-        fig.colorbar(image, ax=axes.ravel().tolist(), label="% change", shrink=0.8)
+        fig.colorbar(image, ax=axes.ravel().tolist(), label="% change", shrink=0.9)
     return fig
 
 
@@ -335,7 +335,7 @@ def fig_overlay(structure: Structure, labels: dict, orders: dict, min_source_cyc
     """S5-style overlay: mean of every post-stabilisation checkpoint's own reordered |R| (pixel average)."""
     conditions = [c for c in (CONTINUAL, CONTROL) if any(r.condition == c for r in structure.runs)]
     n_l = len(structure.layers)
-    fig = Figure(figsize=(3.6 * n_l, 3.6 * len(conditions)))
+    fig = Figure(figsize=(3.6 * n_l, 3.6 * len(conditions)), layout="constrained")
     axes = fig.subplots(len(conditions), n_l, squeeze=False)
     for ci, cond in enumerate(conditions):
         for li, (layer, name) in enumerate(zip(structure.layers, structure.layer_names, strict=True)):
@@ -367,7 +367,7 @@ def fig_overlay(structure: Structure, labels: dict, orders: dict, min_source_cyc
 def fig_tau_sizes(tau_rows: Sequence[dict]) -> Figure:
     """S1: self and task subnetwork sizes against tau (mean over post-stabilisation checkpoints, IQR band)."""
     layers = sorted({r["layer"] for r in tau_rows if r["layer"] != ALL_LAYERS})
-    fig = Figure(figsize=(4.4 * max(1, len(layers)), 3.4))
+    fig = Figure(figsize=(4.4 * max(1, len(layers)), 3.4), layout="constrained")
     axes = fig.subplots(1, max(1, len(layers)), squeeze=False)[0]
     for ax, layer in zip(axes, layers, strict=False):
         for cond in (CONTINUAL, CONTROL):
@@ -397,7 +397,7 @@ def fig_tau_sizes(tau_rows: Sequence[dict]) -> Figure:
 def fig_tau_delta(tau_rows: Sequence[dict]) -> Figure:
     """S2: mean separation Δ against tau per layer (and across layers), with a 95% normal band."""
     scopes = sorted({r["layer"] for r in tau_rows}, key=lambda s: (s == ALL_LAYERS, s))
-    fig = Figure(figsize=(4.0 * max(1, len(scopes)), 3.2))
+    fig = Figure(figsize=(4.0 * max(1, len(scopes)), 3.2), layout="constrained")
     axes = fig.subplots(1, max(1, len(scopes)), squeeze=False)[0]
     for ax, scope in zip(axes, scopes, strict=False):
         for cond in (CONTINUAL, CONTROL):

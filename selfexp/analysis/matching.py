@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from selfexp.analysis.activations import LayerState, cosine_matrix
+from selfexp.analysis.activations import LayerState, cross_cosine
 
 # denominator guard of the connectivity cosine in the authors' notebooks
 CONN_EPS = 1e-8
@@ -59,7 +59,7 @@ def connectivity_similarity(
 
 def match_layers(source: LayerState, target: LayerState) -> PairMatch:
     """Match the alive units of two checkpoints' layer and score every family's persistence."""
-    sim = cosine_matrix(source.zhat, target.zhat)
+    sim = cross_cosine(source, target)
     rows, cols = hungarian(sim)
     return PairMatch(
         rows=rows,

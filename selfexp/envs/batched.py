@@ -141,7 +141,9 @@ class BatchedMujocoEnv(EnvBase):
         st = torch.from_numpy(self._state).to(device=self.device, dtype=torch.float32)
         return st[:, self._qpos_slice], st[:, self._qvel_slice]
 
-    def _body_state(self, qpos: torch.Tensor, qvel: torch.Tensor, prev_potential: torch.Tensor) -> S.BodyState:
+    def _body_state(
+        self, qpos: torch.Tensor, qvel: torch.Tensor, prev_potential: torch.Tensor
+    ) -> S.BodyState:
         return S.body_state(
             qpos,
             qvel,
@@ -217,7 +219,9 @@ class BatchedMujocoEnv(EnvBase):
         finite = torch.isfinite(action).all(-1)
         if not bool(finite.all()):
             bad = (~finite).nonzero().squeeze(-1).tolist()
-            raise ValueError(f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}")
+            raise ValueError(
+                f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}"
+            )
         return action.clamp(-1.0, 1.0)
 
     def _compute(

@@ -158,7 +158,9 @@ class BehaviorConfig:
 
     @property
     def params(self) -> TermParams:
-        return TermParams(direction=self.direction, streak_eps=self.streak_eps, streak_cap_s=self.streak_cap_s)
+        return TermParams(
+            direction=self.direction, streak_eps=self.streak_eps, streak_cap_s=self.streak_cap_s
+        )
 
 
 WALK = BehaviorConfig(

@@ -22,11 +22,14 @@ def to_train_config(cfg: DictConfig) -> TrainConfig:
 
 def train(cfg: DictConfig) -> dict:
     """Run the training job in Hydra's output directory (the run directory)."""
+    import logging
+
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
     from selfexp.training.runner import CurriculumRunner
 
+    logging.getLogger("torchrl").setLevel(logging.WARNING)
     tc = to_train_config(cfg)
     hc = HydraConfig.get()
     run_dir = hc.runtime.output_dir
@@ -38,8 +41,10 @@ def train(cfg: DictConfig) -> dict:
     try:
         return CurriculumRunner(tc, run_dir, group=group).run()
     except KeyboardInterrupt:
-        print(f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})",
-              file=sys.stderr)
+        print(
+            f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})",
+            file=sys.stderr,
+        )
         raise SystemExit(130) from None
     except ValueError as exc:
         from selfexp.rundir import RunDirError

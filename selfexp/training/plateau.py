@@ -36,7 +36,9 @@ class PlateauStats:
 class PlateauDetector:
     """Keeps the last 2 x `window` episode returns of a phase and decides whether they plateaued."""
 
-    def __init__(self, window: int, min_return: float, rel_change: float, std_coeff: float, eps: float = 1e-8):
+    def __init__(
+        self, window: int, min_return: float, rel_change: float, std_coeff: float, eps: float = 1e-8
+    ):
         if window < 1:
             raise ValueError(f"plateau window must be >= 1 episode, got {window}")
         self.window = window

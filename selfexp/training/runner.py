@@ -141,7 +141,12 @@ class CurriculumRunner:
             robot=self._robot_info(),
             network=self.spec,
             curriculum=self._curriculum_info(),
-            extra={"profile": self.cfg.profile.name, "total_env_steps": 0, "random_returns": {}, "pending": None},
+            extra={
+                "profile": self.cfg.profile.name,
+                "total_env_steps": 0,
+                "random_returns": {},
+                "pending": None,
+            },
         )
         rundir.write_manifest(self.run_dir, m)
         return m
@@ -161,7 +166,9 @@ class CurriculumRunner:
             return manifest
         rundir.clean_partial(self.run_dir)
         if manifest["next_phase"] > 0:
-            self.echo(f"selfexp: resuming {self.run_dir} at phase {manifest['next_phase']}/{self.total_phases}")
+            self.echo(
+                f"selfexp: resuming {self.run_dir} at phase {manifest['next_phase']}/{self.total_phases}"
+            )
         threads = self.cfg.profile.threads
         if threads > 0:
             torch.set_num_threads(threads)
@@ -351,18 +358,22 @@ class CurriculumRunner:
             agent.load_critic_state(critic_in)
         rb = make_replay_buffer(p.buffer_size, p.batch_size, self.device)
         frames = p.num_envs * p.steps_per_batch
+        warmup = -(-p.warmup_steps // frames) * frames  # whole collector batches
         collector = Collector(
             tenv,
             agent.actor,
             frames_per_batch=frames,
             total_frames=-1,
-            init_random_frames=p.warmup_steps,
+            init_random_frames=warmup,
             device=self.device,
             auto_register_policy_transforms=False,
         )
         collector.set_seed(seed)
         detector = PlateauDetector(
-            c.plateau.window_episodes, c.plateau.min_return_for(behavior), c.plateau.rel_change, c.plateau.std_coeff
+            c.plateau.window_episodes,
+            c.plateau.min_return_for(behavior),
+            c.plateau.rel_change,
+            c.plateau.std_coeff,
         )
         base_step = manifest["total_env_steps"]
         steps = updates = 0
@@ -395,7 +406,7 @@ class CurriculumRunner:
                     finished = data["next", "episode_reward"].squeeze(-1)[done]
                     detector.add(finished.tolist())
                 rb.extend(data.select(*_RB_KEYS).reshape(-1))
-                if steps >= p.warmup_steps and len(rb) >= p.batch_size:
+                if steps >= warmup and len(rb) >= p.batch_size:
                     update_credit += p.updates_per_step * p.steps_per_batch
                     while update_credit >= 1.0:
                         losses = agent.update(rb.sample())
@@ -409,8 +420,19 @@ class CurriculumRunner:
                     last_log = steps
                     stats = detector.stats()
                     history.append((steps, detector.recent_mean()))
-                    self._log_progress(data, losses, stats, detector, steps, updates, t_start, t_collect, t_update,
-                                       base_step + steps, bar)
+                    self._log_progress(
+                        data,
+                        losses,
+                        stats,
+                        detector,
+                        steps,
+                        updates,
+                        t_start,
+                        t_collect,
+                        t_update,
+                        base_step + steps,
+                        bar,
+                    )
                 if steps >= c.plateau.min_steps:
                     stats = detector.stats()
                     if stats.plateaued:
@@ -447,8 +469,9 @@ class CurriculumRunner:
             history=history,
         )
 
-    def _log_progress(self, data, losses, stats, detector, steps, updates, t_start, t_collect, t_update,
-                      global_step, bar) -> None:
+    def _log_progress(
+        self, data, losses, stats, detector, steps, updates, t_start, t_collect, t_update, global_step, bar
+    ) -> None:
         elapsed = time.perf_counter() - t_start
         metrics: dict[str, Any] = {
             "train/episode_return": detector.recent_mean(),

@@ -80,6 +80,7 @@ class SACAgent:
     optim_critic: torch.optim.Optimizer
     optim_alpha: torch.optim.Optimizer
     grad_clip: float
+    loss_fn: object = None
 
     @property
     def policy(self) -> PolicyNet:
@@ -87,7 +88,7 @@ class SACAgent:
 
     def update(self, batch: TensorDict) -> dict[str, torch.Tensor]:
         """One SAC update (critic, actor, temperature, Polyak target); raises NonFiniteLoss on NaN."""
-        out = self.loss(batch)
+        out = (self.loss_fn or self.loss)(batch)
         loss_q, loss_pi, loss_alpha = out["loss_qvalue"], out["loss_actor"], out["loss_alpha"]
         total = loss_q + loss_pi + loss_alpha
         if not torch.isfinite(total):
@@ -185,6 +186,7 @@ def make_agent(
         optim_critic=torch.optim.Adam(critic_params, lr=sac.critic_lr),
         optim_alpha=torch.optim.Adam([loss.log_alpha], lr=sac.alpha_lr),
         grad_clip=sac.grad_clip,
+        loss_fn=torch.compile(loss) if sac.compile else None,
     )
 
 

@@ -1,0 +1,222 @@
+"""Physics steps per second of selfexp's batched env beside MuJoCo alone, Gymnasium's Ant-v5 and TorchRL's GymEnv.
+
+    python benchmarks/env_throughput.py [--seconds 2] [--repeats 3] [--out benchmarks/results/env_throughput.json]
+
+A "physics step" is one mj_step of one world: our env does 2 per control step (1/120 s each), Ant-v5 does 5.
+Prints a table and writes JSON. Targets: the batched quadruped env at num_envs=64 reaches >= 90 % of MuJoCo's
+multithreaded physics-only rate for the same model and substeps, and >= 3x Gymnasium's single Ant-v5 env.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout
+
+from selfexp.envs import make_env
+from selfexp.robots import robot_model
+
+SUBSTEPS = 2
+
+
+def _rate(fn, units_per_call: int, seconds: float, repeats: int) -> float:
+    """Median units/s of `fn` over `repeats` timed windows of about `seconds` each."""
+    fn()
+    rates = []
+    for _ in range(repeats):
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            fn()
+            n += 1
+        rates.append(n * units_per_call / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def mujoco_single_thread(robot: str, seconds: float, repeats: int) -> float:
+    m = robot_model(robot).model
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    rng = np.random.default_rng(0)
+    ctrl = rng.uniform(-1, 1, size=(4096, m.nu))
+    i = [0]
+
+    def step():
+        d.ctrl[:] = ctrl[i[0] % 4096]
+        i[0] += 1
+        mujoco.mj_step(m, d, nstep=SUBSTEPS)
+        if i[0] % 1000 == 0:
+            mujoco.mj_resetDataKeyframe(m, d, 0)
+
+    return _rate(step, SUBSTEPS, seconds, repeats)
+
+
+def mujoco_rollout(robot: str, n: int, nthread: int, seconds: float, repeats: int) -> float:
+    """mujoco.rollout on a persistent pool, one control step per call (the same call shape as our env)."""
+    r = robot_model(robot)
+    m = r.model
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    st0 = np.zeros(r.nstate)
+    mujoco.mj_getState(m, d, st0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    state = np.tile(st0, (n, 1))
+    rng = np.random.default_rng(0)
+    ctrl = rng.uniform(-1, 1, size=(n, SUBSTEPS, m.nu))
+    out = np.zeros((n, SUBSTEPS, r.nstate))
+    sens = np.zeros((n, SUBSTEPS, m.nsensordata))
+    ws = np.zeros((n, m.nv))
+    datas = [mujoco.MjData(m) for _ in range(nthread)]
+    models = [m] * n
+    calls = [0]
+    with rollout.Rollout(nthread=nthread) as pool:
+
+        def step():
+            pool.rollout(models, datas, state, ctrl, skip_checks=True, nstep=SUBSTEPS, initial_warmstart=ws,
+                         state=out, sensordata=sens)  # fmt: skip
+            np.copyto(state, out[:, -1])
+            calls[0] += 1
+            if calls[0] % 1000 == 0:
+                state[:] = st0
+
+        return _rate(step, n * SUBSTEPS, seconds, repeats)
+
+
+def selfexp_env(robot: str, n: int, seconds: float, repeats: int, compile_env: bool) -> float:
+    env = make_env(robot, "walk", num_envs=n, seed=0, compile=compile_env)
+    torch.manual_seed(0)
+    actions = torch.rand(64, n, env.action_spec.shape[-1]) * 2 - 1
+    td = env.reset()
+    i = [0]
+
+    def step():
+        nonlocal td
+        td.set("action", actions[i[0] % 64])
+        i[0] += 1
+        _, td = env.step_and_maybe_reset(td)
+
+    rate = _rate(step, n * SUBSTEPS, seconds, repeats)
+    env.close()
+    return rate
+
+
+def gym_ant(vector: int, seconds: float, repeats: int, mode: str = "sync") -> float:
+    import gymnasium as gym
+
+    if vector == 0:
+        env = gym.make("Ant-v5")
+        env.reset(seed=0)
+        acts = np.random.default_rng(0).uniform(-1, 1, size=(4096, 8)).astype(np.float32)
+        i = [0]
+
+        def step():
+            _o, _r, term, trunc, _ = env.step(acts[i[0] % 4096])
+            i[0] += 1
+            if term or trunc:
+                env.reset()
+
+        rate = _rate(step, 5, seconds, repeats)
+    else:
+        env = gym.make_vec("Ant-v5", num_envs=vector, vectorization_mode=mode)
+        env.reset(seed=0)
+        acts = np.random.default_rng(0).uniform(-1, 1, size=(64, vector, 8)).astype(np.float32)
+        i = [0]
+
+        def step():
+            env.step(acts[i[0] % 64])
+            i[0] += 1
+
+        rate = _rate(step, 5 * vector, seconds, repeats)
+    env.close()
+    return rate
+
+
+def torchrl_gym_ant(seconds: float, repeats: int) -> float:
+    from torchrl.envs import GymEnv
+
+    env = GymEnv("Ant-v5")
+    env.set_seed(0)
+    td = env.reset()
+
+    def step():
+        nonlocal td
+        td = env.rand_action(td)
+        _, td = env.step_and_maybe_reset(td)
+
+    rate = _rate(step, 5, seconds, repeats)
+    env.close()
+    return rate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=2.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--robot", default="quadruped")
+    ap.add_argument("--sizes", default="1,16,64,256")
+    ap.add_argument("--out", default="benchmarks/results/env_throughput.json")
+    ap.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd env rows")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    ncpu = os.cpu_count() or 1
+    s, r = args.seconds, args.repeats
+    rows = []
+
+    def add(what, n, rate, **kw):
+        rows.append({"what": what, "num_envs": n, "physics_steps_per_s": rate, **kw})
+        print(f"  {what:<48} {n:>5} {rate:>12,.0f}", flush=True)
+
+    print(f"{'what':<50} {'N':>5} {'physics steps/s':>15}")
+    add("MuJoCo mj_step loop, 1 thread", 1, mujoco_single_thread(args.robot, s, r))
+    for n in sizes:
+        add(f"MuJoCo rollout, {ncpu} threads (physics only)", n, mujoco_rollout(args.robot, n, ncpu, s, r))
+        add("MuJoCo rollout, 1 thread", n, mujoco_rollout(args.robot, n, 1, s, r))
+        add("selfexp batched env (eager)", n, selfexp_env(args.robot, n, s, r, False))
+        if not args.no_compile:
+            add("selfexp batched env (compiled obs/reward)", n, selfexp_env(args.robot, n, s, r, True))
+    add("Gymnasium Ant-v5, single env", 1, gym_ant(0, s, r))
+    add("Gymnasium Ant-v5, SyncVectorEnv", 8, gym_ant(8, s, r, "sync"))
+    add("Gymnasium Ant-v5, AsyncVectorEnv", 8, gym_ant(8, s, r, "async"))
+    add("TorchRL GymEnv(Ant-v5), single env", 1, torchrl_gym_ant(s, r))
+
+    def get(what, n):
+        return next(
+            x["physics_steps_per_s"] for x in rows if x["what"].startswith(what) and x["num_envs"] == n
+        )
+
+    limit64 = get("MuJoCo rollout, " + str(ncpu), 64)
+    gym1 = get("Gymnasium Ant-v5, single", 1)
+    targets = {}
+    for label in ("selfexp batched env (eager)", "selfexp batched env (compiled"):
+        try:
+            ours = get(label, 64)
+        except StopIteration:
+            continue
+        targets[label.rstrip("(")] = {
+            "fraction_of_mujoco_multithreaded_at_64": ours / limit64,
+            "meets_90_percent": ours / limit64 >= 0.9,
+            "times_gymnasium_single_ant_v5": ours / gym1,
+            "meets_3x": ours / gym1 >= 3.0,
+        }
+    print("\ntargets at num_envs=64:")
+    for k, v in targets.items():
+        print(f"  {k}: {100 * v['fraction_of_mujoco_multithreaded_at_64']:.0f}% of MuJoCo multithreaded "
+              f"(target 90%), {v['times_gymnasium_single_ant_v5']:.1f}x Gymnasium Ant-v5 (target 3x)")  # fmt: skip
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"robot": args.robot, "substeps": SUBSTEPS, "cpus": ncpu, "machine": platform.processor() or platform.machine(),
+            "mujoco": mujoco.__version__, "torch": torch.__version__, "seconds": s, "repeats": r}  # fmt: skip
+    out.write_text(json.dumps({"meta": meta, "rows": rows, "targets": targets}, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,286 @@
+"""SAC update throughput (TorchRL SACLoss vs plain PyTorch vs the GEMM ceiling) and whole-loop env-steps/s
+(selfexp at the demo settings vs Stable-Baselines3 SAC on Gymnasium's Ant-v5 at the same UTD).
+
+    python benchmarks/train_throughput.py [--seconds 3] [--loop-steps 20000] [--skip-sb3] [--out ...]
+
+Targets: our update within 1.2x of plain PyTorch at every batch size; >= 60 % of the GEMM ceiling at
+batch >= 1024 on both cores; the training loop >= 1.5x SB3's env-steps/s at equal update-to-data ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from torch import nn
+from torch.nn import functional as F
+
+from selfexp.config import NetworkConfig, SACConfig
+from selfexp.training.sac import make_agent, network_spec
+
+OBS, ACT = 36, 8
+
+
+def gemm_rate(threads: int, n: int = 1024, seconds: float = 2.0) -> float:
+    """float32 matrix-multiply rate (FLOP/s) of an n x n x n GEMM."""
+    torch.set_num_threads(threads)
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    for _ in range(3):
+        a @ b
+    k, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        a @ b
+        k += 1
+    return 2 * n**3 * k / (time.perf_counter() - t0)
+
+
+def flops_per_sample(width: int, depth: int = 2) -> float:
+    """Matmul FLOPs of one SAC update per sample: 12 Q-net forwards' worth and 4 actor forwards' worth
+    (critic loss fwd+bwd on 2 Q-nets, 2 target Q-nets and the next-state actor; actor loss through 2 Q-nets)."""
+    q = (OBS + ACT) * width + (depth - 1) * width * width + width
+    pi = OBS * width + (depth - 1) * width * width + width * 2 * ACT
+    return 2.0 * (12 * q + 4 * pi)
+
+
+def batch(b: int) -> TensorDict:
+    return TensorDict(
+        {
+            "observation": torch.randn(b, OBS),
+            "action": torch.rand(b, ACT) * 2 - 1,
+            ("next", "observation"): torch.randn(b, OBS),
+            ("next", "reward"): torch.randn(b, 1),
+            ("next", "done"): torch.zeros(b, 1, dtype=torch.bool),
+            ("next", "terminated"): torch.zeros(b, 1, dtype=torch.bool),
+            ("next", "truncated"): torch.zeros(b, 1, dtype=torch.bool),
+        },
+        batch_size=[b],
+    )
+
+
+class PlainSAC:
+    """The same SAC update written in plain PyTorch (reference for TorchRL's overhead)."""
+
+    def __init__(self, width: int):
+        def mlp(i, o):
+            return nn.Sequential(
+                nn.Linear(i, width), nn.ReLU(), nn.Linear(width, width), nn.ReLU(), nn.Linear(width, o)
+            )
+
+        self.actor = mlp(OBS, 2 * ACT)
+        self.q1, self.q2 = mlp(OBS + ACT, 1), mlp(OBS + ACT, 1)
+        self.t1, self.t2 = copy.deepcopy(self.q1), copy.deepcopy(self.q2)
+        for p in (*self.t1.parameters(), *self.t2.parameters()):
+            p.requires_grad_(False)
+        self.log_alpha = torch.zeros((), requires_grad=True)
+        self.oa = torch.optim.Adam(self.actor.parameters(), 3e-4)
+        self.oq = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], 3e-4)
+        self.oal = torch.optim.Adam([self.log_alpha], 3e-3)
+        self.target_params = [*self.t1.parameters(), *self.t2.parameters()]
+        self.params = [*self.q1.parameters(), *self.q2.parameters()]
+
+    def _sample(self, obs):
+        loc, raw = self.actor(obs).chunk(2, -1)
+        scale = F.softplus(raw + 0.5413) + 1e-4
+        u = loc + scale * torch.randn_like(loc)
+        a = torch.tanh(u)
+        logp = (torch.distributions.Normal(loc, scale).log_prob(u) - torch.log1p(-a.pow(2) + 1e-6)).sum(-1)
+        return a, logp
+
+    def update(self, td: TensorDict) -> None:
+        o, a, r = td["observation"], td["action"], td["next", "reward"].squeeze(-1)
+        o2, d = td["next", "observation"], td["next", "terminated"].squeeze(-1).float()
+        alpha = self.log_alpha.exp()
+        with torch.no_grad():
+            a2, lp2 = self._sample(o2)
+            x2 = torch.cat([o2, a2], -1)
+            tq = torch.min(self.t1(x2), self.t2(x2)).squeeze(-1) - alpha * lp2
+            y = r + 0.99 * (1 - d) * tq
+        x = torch.cat([o, a], -1)
+        lq = F.mse_loss(self.q1(x).squeeze(-1), y) + F.mse_loss(self.q2(x).squeeze(-1), y)
+        an, lp = self._sample(o)
+        xn = torch.cat([o, an], -1)
+        for p in self.params:
+            p.requires_grad_(False)
+        qn = torch.min(self.q1(xn), self.q2(xn)).squeeze(-1)
+        for p in self.params:
+            p.requires_grad_(True)
+        lpi = (alpha.detach() * lp - qn).mean()
+        lal = -(self.log_alpha * (lp.detach() - ACT)).mean()
+        for opt in (self.oa, self.oq, self.oal):
+            opt.zero_grad(set_to_none=True)
+        (lq + lpi + lal).backward()
+        self.oa.step()
+        self.oq.step()
+        self.oal.step()
+        with torch.no_grad():
+            torch._foreach_lerp_(self.target_params, self.params, 0.003)
+
+
+def update_rate(fn, b: int, seconds: float, repeats: int) -> float:
+    for _ in range(5):
+        fn()
+    rates = []
+    for _ in range(repeats):
+        k, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            fn()
+            k += 1
+        rates.append(k * b / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def update_rows(threads: int, seconds: float, repeats: int, compile_too: bool) -> list[dict]:
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    from torchrl.data import Bounded
+
+    spec = Bounded(-1.0, 1.0, shape=(1, ACT))
+    rows = []
+    for width in (150, 256):
+        for b in (256, 1024, 4096):
+            td = batch(b)
+            ours = make_agent(NetworkConfig(width=width), SACConfig(), network_spec(NetworkConfig(width=width), OBS, ACT),
+                              spec, torch.device("cpu"))  # fmt: skip
+            row = {"threads": threads, "width": width, "batch": b}
+            row["torchrl_samples_per_s"] = update_rate(lambda a=ours, t=td: a.update(t), b, seconds, repeats)
+            if compile_too:
+                ours_c = make_agent(NetworkConfig(width=width), SACConfig(compile=True),
+                                    network_spec(NetworkConfig(width=width), OBS, ACT), spec, torch.device("cpu"))  # fmt: skip
+                row["torchrl_compiled_samples_per_s"] = update_rate(
+                    lambda a=ours_c, t=td: a.update(t), b, seconds, repeats
+                )
+            plain = PlainSAC(width)
+            row["plain_samples_per_s"] = update_rate(lambda a=plain, t=td: a.update(t), b, seconds, repeats)
+            row["flops_per_sample"] = flops_per_sample(width)
+            rows.append(row)
+            best = max(row.get("torchrl_compiled_samples_per_s", 0.0), row["torchrl_samples_per_s"])
+            print(f"  thr {threads} width {width:>3} batch {b:>4}: torchrl {row['torchrl_samples_per_s']:>8,.0f}"
+                  + (f"  compiled {row['torchrl_compiled_samples_per_s']:>8,.0f}" if compile_too else "")
+                  + f"  plain {row['plain_samples_per_s']:>8,.0f}  plain/ours {row['plain_samples_per_s'] / best:.2f}",
+                  flush=True)  # fmt: skip
+    return rows
+
+
+def selfexp_loop(steps: int, warmup: int) -> dict:
+    """Env-steps/s of one training phase at the demo profile's settings (walk, quadruped)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from selfexp.config import register_configs
+    from selfexp.training.runner import CurriculumRunner
+
+    register_configs()
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(str(conf), version_base="1.3"):
+        cfg = compose("train", overrides=["profile=demo", "logger=none", f"plateau.min_steps={steps}",
+                                          f"plateau.max_steps={steps}", f"profile.warmup_steps={warmup}"])  # fmt: skip
+    tc = OmegaConf.to_object(cfg)
+    tmp = Path("benchmarks/results/_loop_run")
+    runner = CurriculumRunner(tc, tmp, echo=lambda *a: None)
+    manifest = {"total_env_steps": 0}
+    t0 = time.perf_counter()
+    res = runner._train_attempt(0, 0, "walk", 0, 0, None, None, manifest)
+    wall = time.perf_counter() - t0
+    p = tc.profile
+    return {
+        "what": "selfexp training loop (demo settings, quadruped walk)",
+        "env_steps": res.env_steps,
+        "updates": res.updates,
+        "wall_s": wall,
+        "env_steps_per_s": res.env_steps / wall,
+        "updates_per_env_step": p.updates_per_step / p.num_envs,
+        "batch_size": p.batch_size,
+        "num_envs": p.num_envs,
+        "width": tc.network.width,
+    }
+
+
+def sb3_loop(steps: int, warmup: int, utd: float, batch_size: int, width: int) -> dict:
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    train_freq = max(1, round(1 / utd))
+    env = gym.make("Ant-v5")
+    model = SAC("MlpPolicy", env, learning_starts=warmup, batch_size=batch_size, train_freq=train_freq,
+                gradient_steps=1, policy_kwargs={"net_arch": [width, width]}, device="cpu", seed=0, verbose=0)  # fmt: skip
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - t0
+    return {
+        "what": "Stable-Baselines3 SAC on Gymnasium Ant-v5",
+        "env_steps": steps,
+        "updates": (steps - warmup) // train_freq,
+        "wall_s": wall,
+        "env_steps_per_s": steps / wall,
+        "updates_per_env_step": 1 / train_freq,
+        "batch_size": batch_size,
+        "num_envs": 1,
+        "width": width,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=2.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--loop-steps", type=int, default=20480)
+    ap.add_argument("--loop-warmup", type=int, default=4096)
+    ap.add_argument("--skip-sb3", action="store_true")
+    ap.add_argument("--no-compile", action="store_true")
+    ap.add_argument("--out", default="benchmarks/results/train_throughput.json")
+    args = ap.parse_args()
+    ncpu = os.cpu_count() or 1
+    result: dict = {"cpus": ncpu, "torch": torch.__version__}
+    print("GEMM rate (1024^3 float32):")
+    result["gemm_flops_1_thread"] = gemm_rate(1)
+    result["gemm_flops_all_threads"] = gemm_rate(ncpu)
+    print(f"  1 thread {result['gemm_flops_1_thread'] / 1e9:.1f} GFLOP/s, {ncpu} threads "
+          f"{result['gemm_flops_all_threads'] / 1e9:.1f} GFLOP/s")  # fmt: skip
+    print("SAC update, samples/s:")
+    rows = update_rows(1, args.seconds, args.repeats, False) + update_rows(ncpu, args.seconds, args.repeats,
+                                                                             not args.no_compile)  # fmt: skip
+    for row in rows:
+        gemm = result["gemm_flops_all_threads"] if row["threads"] == ncpu else result["gemm_flops_1_thread"]
+        row["gemm_ceiling_samples_per_s"] = gemm / row["flops_per_sample"]
+        best = max(row["torchrl_samples_per_s"], row.get("torchrl_compiled_samples_per_s", 0.0))
+        row["ours_best_samples_per_s"] = best
+        row["plain_over_ours"] = row["plain_samples_per_s"] / best
+        row["fraction_of_ceiling"] = best / row["gemm_ceiling_samples_per_s"]
+    result["updates"] = rows
+    print(
+        f"\n{'thr':>3} {'width':>5} {'batch':>5} {'ours':>9} {'plain':>9} {'ceiling':>9} {'plain/ours':>10} {'%ceil':>6}"
+    )
+    for r in rows:
+        print(f"{r['threads']:>3} {r['width']:>5} {r['batch']:>5} {r['ours_best_samples_per_s']:>9,.0f} "
+              f"{r['plain_samples_per_s']:>9,.0f} {r['gemm_ceiling_samples_per_s']:>9,.0f} {r['plain_over_ours']:>10.2f} "
+              f"{100 * r['fraction_of_ceiling']:>5.0f}%")  # fmt: skip
+    torch.set_num_threads(ncpu)
+    print("\nwhole training loop:")
+    ours = selfexp_loop(args.loop_steps, args.loop_warmup)
+    print(f"  {ours['what']}: {ours['env_steps_per_s']:,.0f} env-steps/s "
+          f"({ours['updates']} updates, UTD {ours['updates_per_env_step']:.3f})")  # fmt: skip
+    result["loops"] = [ours]
+    if not args.skip_sb3:
+        sb3 = sb3_loop(
+            args.loop_steps, args.loop_warmup, ours["updates_per_env_step"], ours["batch_size"], ours["width"]
+        )
+        print(f"  {sb3['what']}: {sb3['env_steps_per_s']:,.0f} env-steps/s ({sb3['updates']} updates, "
+              f"UTD {sb3['updates_per_env_step']:.3f})")  # fmt: skip
+        result["loops"].append(sb3)
+        result["loop_speedup_vs_sb3"] = ours["env_steps_per_s"] / sb3["env_steps_per_s"]
+        print(f"  speed-up over SB3: {result['loop_speedup_vs_sb3']:.2f}x (target 1.5x)")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

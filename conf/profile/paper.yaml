@@ -1,0 +1,24 @@
+# @package _global_
+# the paper's quadruped settings (Table S8, S9) for a GPU machine: run with device=cuda
+profile:
+  name: paper
+  cycles: 50
+  num_envs: 8192
+  max_episode_steps: 1000
+  steps_per_batch: 1
+  # the paper's "32 updates / env step" (each env step is one step of all 8192 worlds)
+  updates_per_step: 32.0
+  batch_size: 32768
+  buffer_size: 1000000
+  # 10,000 vector steps of random actions at the start of every phase (rl_games' num_warmup_steps)
+  warmup_steps: 81920000
+  reference_steps: 1000
+  threads: 0
+  log_every: 8192000
+plateau:
+  # all in aggregated env steps (summed over the 8192 worlds)
+  min_steps: 250000000
+  max_steps: 1500000000
+  window_episodes: 50000
+  min_return: 500.0
+  pass_return: 1000.0
