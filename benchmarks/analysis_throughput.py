@@ -71,9 +71,13 @@ def main() -> None:
         shutil.rmtree(work, ignore_errors=True)
 
     rows = sorted(result.timing.items(), key=lambda kv: -kv[1])
-    print(f"\n{n_ckpt} checkpoints, 2 x {args.width} units, T = {args.num_states}, {len(PAPER_TAUS)} tau values")
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
-          f"{torch.get_num_threads()} threads, device {args.device}\n")  # fmt: skip
+    print(
+        f"\n{n_ckpt} checkpoints, 2 x {args.width} units, T = {args.num_states}, {len(PAPER_TAUS)} tau values"
+    )
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
+        f"{torch.get_num_threads()} threads, device {args.device}\n"
+    )
     print("| stage | seconds |\n|---|---:|")
     for name, sec in rows:
         print(f"| {name} | {sec:.2f} |")
@@ -82,8 +86,17 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "analysis_throughput.json").write_text(
-        json.dumps({"args": vars(args), "checkpoints": n_ckpt, "total_s": total_s, "generate_s": generate_s,
-                    "stages_s": result.timing}, indent=2) + "\n"  # fmt: skip
+        json.dumps(
+            {
+                "args": vars(args),
+                "checkpoints": n_ckpt,
+                "total_s": total_s,
+                "generate_s": generate_s,
+                "stages_s": result.timing,
+            },
+            indent=2,
+        )
+        + "\n"
     )
 
 

@@ -60,7 +60,16 @@ def mujoco_single_thread(robot: str, seconds: float, repeats: int) -> float:
 
 
 def mujoco_rollout(robot: str, n: int, nthread: int, seconds: float, repeats: int) -> float:
-    """mujoco.rollout on a persistent pool, one control step per call (the same call shape as our env)."""
+    """mujoco.rollout on a persistent pool, one control step per call (the same call shape as our env);
+    the best of MuJoCo's default chunking and one chunk per thread."""
+    return max(
+        _mujoco_rollout(robot, n, nthread, seconds, repeats, chunk) for chunk in (None, -(-n // nthread))
+    )
+
+
+def _mujoco_rollout(
+    robot: str, n: int, nthread: int, seconds: float, repeats: int, chunk: int | None
+) -> float:
     r = robot_model(robot)
     m = r.model
     d = mujoco.MjData(m)
@@ -80,7 +89,7 @@ def mujoco_rollout(robot: str, n: int, nthread: int, seconds: float, repeats: in
 
         def step():
             pool.rollout(models, datas, state, ctrl, skip_checks=True, nstep=SUBSTEPS, initial_warmstart=ws,
-                         state=out, sensordata=sens)  # fmt: skip
+                         state=out, sensordata=sens, chunk_size=chunk)  # fmt: skip
             np.copyto(state, out[:, -1])
             calls[0] += 1
             if calls[0] % 1000 == 0:

@@ -116,6 +116,9 @@ class PlainSAC:
         for opt in (self.oa, self.oq, self.oal):
             opt.zero_grad(set_to_none=True)
         (lq + lpi + lal).backward()
+        # the same gradient-norm clip as selfexp's update (sac.grad_clip = 1.0)
+        nn.utils.clip_grad_norm_(self.actor.parameters(), 1.0)
+        nn.utils.clip_grad_norm_(self.params, 1.0)
         self.oa.step()
         self.oq.step()
         self.oal.step()
@@ -233,11 +236,14 @@ def main() -> None:
     ap.add_argument("--loop-steps", type=int, default=20480)
     ap.add_argument("--loop-warmup", type=int, default=4096)
     ap.add_argument("--skip-sb3", action="store_true")
+    ap.add_argument("--loops-only", action="store_true", help="skip the update table, measure the loops")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = ap.parse_args()
     ncpu = os.cpu_count() or 1
     result: dict = {"cpus": ncpu, "torch": torch.__version__}
+    if args.loops_only:
+        return loops(args, result)
     print("GEMM rate (1024^3 float32):")
     result["gemm_flops_1_thread"] = gemm_rate(1)
     result["gemm_flops_all_threads"] = gemm_rate(ncpu)
@@ -261,7 +267,12 @@ def main() -> None:
         print(f"{r['threads']:>3} {r['width']:>5} {r['batch']:>5} {r['ours_best_samples_per_s']:>9,.0f} "
               f"{r['plain_samples_per_s']:>9,.0f} {r['gemm_ceiling_samples_per_s']:>9,.0f} {r['plain_over_ours']:>10.2f} "
               f"{100 * r['fraction_of_ceiling']:>5.0f}%")  # fmt: skip
-    torch.set_num_threads(ncpu)
+    loops(args, result)
+
+
+def loops(args, result: dict) -> None:
+    """The whole-loop comparison (selfexp demo settings vs SB3 at the same UTD), written with `result`."""
+    torch.set_num_threads(os.cpu_count() or 1)
     print("\nwhole training loop:")
     ours = selfexp_loop(args.loop_steps, args.loop_warmup)
     print(f"  {ours['what']}: {ours['env_steps_per_s']:,.0f} env-steps/s "
@@ -278,6 +289,8 @@ def main() -> None:
         print(f"  speed-up over SB3: {result['loop_speedup_vs_sb3']:.2f}x (target 1.5x)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if args.loops_only and out.is_file():
+        result = {**json.loads(out.read_text()), **result}
     out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {out}")
 

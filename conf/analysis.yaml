@@ -18,8 +18,8 @@ layers: null
 # shared reference states T (the authors' notebooks used 150k-500k)
 num_states: 50000
 seed: 0
-# transitions enter the statistics from this source cycle on (cycles count from 0; paper: source cycle > 15 of 1..50)
-min_source_cycle: 15
+# transitions enter the statistics from this source cycle on (from 0); null = 30 % of the cycles (paper: 15 of 50)
+min_source_cycle: null
 benchmark: 15.0
 
 hydra:

@@ -231,3 +231,18 @@ def test_app_on_training_smoke_run(smoke_run, tmp_path):
     for r in csv.DictReader((out / "transitions.csv").open()):
         assert r["delta"] == "nan" or -100.0 <= float(r["delta"]) <= 100.0
     assert list(out.glob("wandb/offline-run-*")), "no offline W&B run was written"
+
+
+def test_default_min_source_cycle_is_30_percent_of_the_cycles():
+    from types import SimpleNamespace
+
+    from selfexp.analysis.app import default_min_source_cycle
+
+    def structure(cycles):
+        return SimpleNamespace(
+            checkpoints=[SimpleNamespace(ckpt=SimpleNamespace(cycle=c)) for c in range(cycles)]
+        )
+
+    assert default_min_source_cycle(structure(50)) == 15
+    assert default_min_source_cycle(structure(10)) == 3
+    assert default_min_source_cycle(structure(2)) == 0

@@ -125,3 +125,28 @@ def test_tau_of_one_and_variant_choices_are_accepted_and_typos_refused():
     cfg.variant.subnetwork_side = "middle"
     with pytest.raises(AnalysisError, match="subnetwork_side"):
         validate(cfg)
+
+
+@pytest.mark.parametrize(
+    ("variant", "side", "matching"),
+    [("paper", "target", "one_sided"), ("authors_code", "source", "two_neighbour")],
+)
+def test_every_variant_composes_into_the_typed_config(variant, side, matching):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from selfexp.analysis.config import register_configs
+
+    register_configs()
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("analysis", overrides=[f"variant={variant}", "logger=none"]))
+        assert isinstance(cfg, AnalysisConfig)
+        assert (cfg.variant.name, cfg.variant.subnetwork_side, cfg.variant.checkpoint_matching) == (
+            variant,
+            side,
+            matching,
+        )
+        assert cfg.tau == 0.7 and cfg.logger.backend == "none"
+        with pytest.raises(Exception, match="subnetwork_sid"):
+            compose("analysis", overrides=["variant.subnetwork_sid=source"])

@@ -64,3 +64,13 @@ def test_unknown_keys_fail_at_composition():
         _compose("sac.gama=0.9")
     with pytest.raises(ConfigCompositionException):
         _compose("profile.num_env=3")
+
+
+@pytest.mark.parametrize(("launcher", "plugin"), [("local_cores", "hydra_joblib_launcher"),
+                                                  ("slurm", "hydra_submitit_launcher"),
+                                                  ("ray_cluster", "hydra_ray_launcher")])  # fmt: skip
+def test_shipped_launcher_configs_compose(launcher, plugin):
+    pytest.importorskip(f"hydra_plugins.{plugin}")
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
+    assert plugin in cfg.hydra.launcher._target_

@@ -1,21 +1,28 @@
 # @package _global_
-# the README's main command: the quadruped through walk -> wiggle -> bob on a 2-core CPU in about 15 minutes
+# the README's main command: the quadruped through walk -> wiggle -> bob, 2 cycles, on a 2-core CPU
+# (about 7 minutes on an idle 2-core Xeon; the SAC update, not physics, takes most of the time)
 profile:
   name: demo
   cycles: 2
   num_envs: 32
+  # 250 steps = 4.2 s episodes, so a phase sees enough episodes for two plateau windows
   max_episode_steps: 250
   steps_per_batch: 8
+  # 4 updates per vector step of 32 worlds: 0.125 updates per transition
   updates_per_step: 4.0
   batch_size: 256
   buffer_size: 300000
   warmup_steps: 6144
   reference_steps: 250
   threads: 0
-  log_every: 4000
+  log_every: 4096
 plateau:
-  min_steps: 24576
-  max_steps: 40960
+  min_steps: 40960
+  max_steps: 57344
+  # one episode per world per window
   window_episodes: 32
+  # thresholds above a random policy's returns (walk ~100, wiggle and bob ~-1300 per 250 steps)
   min_return: -1.0e9
   pass_return: -1.0e9
+  min_return_by_behavior: {walk: 110.0, wiggle: -500.0, bob: -500.0}
+  pass_return_by_behavior: {walk: 110.0, wiggle: -500.0, bob: -500.0}

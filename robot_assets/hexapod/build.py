@@ -6,40 +6,13 @@ import math
 
 from dm_control import mjcf
 
+from robot_assets._mjcf import new_model
 from robot_assets.hexapod import constants as C
 
 
 def build() -> mjcf.RootElement:
-    root = mjcf.RootElement(model=C.NAME)
-    root.compiler.angle = "radian"
-    root.compiler.autolimits = True
-    root.option.timestep = 1.0 / 120.0
-    root.option.integrator = "implicitfast"
-    root.default.joint.armature = 0.1
-    root.default.joint.damping = 0.5
-    root.default.geom.contype = 1
-    root.default.geom.conaffinity = 0
-    root.default.geom.condim = 3
-    root.default.geom.density = 5.0
-    root.default.geom.friction = (1.0, 0.5, 0.5)
+    root = new_model(C.NAME, armature=0.1, damping=0.5, density=5.0, max_torque=C.MAX_TORQUE)
     root.default.geom.rgba = (0.2, 0.5, 0.8, 1.0)
-    root.default.motor.ctrlrange = (-1.0, 1.0)
-    root.default.motor.gear = (C.MAX_TORQUE,)
-    root.asset.add(
-        "texture",
-        name="grid",
-        type="2d",
-        builtin="checker",
-        rgb1=(0.1, 0.2, 0.3),
-        rgb2=(0.2, 0.3, 0.4),
-        width=300,
-        height=300,
-    )
-    grid = root.asset.add("material", name="grid", texture="grid", texrepeat=(40, 40), reflectance=0.2)
-    root.worldbody.add("light", name="sun", pos=(0, 0, 5), dir=(0, 0, -1), directional=True)
-    root.worldbody.add(
-        "geom", name="floor", type="plane", size=(0, 0, 0.05), material=grid, contype=1, conaffinity=1
-    )
     torso = root.worldbody.add("body", name=C.TORSO_BODY, pos=(0, 0, C.NOMINAL_TORSO_HEIGHT + 0.02))
     torso.add("freejoint", name=C.ROOT_JOINT)
     torso.add("camera", name="track", mode="trackcom", pos=(0, -2.5, 1.0), xyaxes=(1, 0, 0, 0, 0.3, 1))

@@ -6,6 +6,7 @@ import math
 
 from dm_control import mjcf
 
+from robot_assets._mjcf import new_model
 from robot_assets.quadruped_hw import constants as C
 
 # leg direction (unit vector in the torso plane) and the sign of the knee axis, per leg
@@ -18,22 +19,7 @@ _LEGS = {
 
 
 def build() -> mjcf.RootElement:
-    root = mjcf.RootElement(model=C.NAME)
-    root.compiler.angle = "radian"
-    root.compiler.autolimits = True
-    root.option.timestep = 1.0 / 120.0
-    root.option.integrator = "implicitfast"
-    root.default.joint.armature = 0.005
-    root.default.joint.damping = 0.05
-    root.default.geom.contype = 1
-    root.default.geom.conaffinity = 0
-    root.default.geom.condim = 3
-    root.default.geom.density = 1240.0  # PLA
-    root.default.geom.friction = (1.0, 0.5, 0.5)
-    root.default.motor.ctrlrange = (-1.0, 1.0)
-    root.default.motor.gear = (C.MAX_TORQUE,)
-    root.worldbody.add("light", name="sun", pos=(0, 0, 2), dir=(0, 0, -1), directional=True)
-    root.worldbody.add("geom", name="floor", type="plane", size=(0, 0, 0.05), contype=1, conaffinity=1)
+    root = new_model(C.NAME, armature=0.005, damping=0.05, density=1240.0, max_torque=C.MAX_TORQUE)  # PLA
     torso = root.worldbody.add("body", name=C.TORSO_BODY, pos=(0, 0, C.NOMINAL_TORSO_HEIGHT))
     torso.add("freejoint", name=C.ROOT_JOINT)
     torso.add(

@@ -8,9 +8,13 @@
       <motor ctrlrange="-1 1" gear="3"/>
     </default>
   </default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.1 0.2 0.3" rgb2="0.2 0.3 0.4" width="300" height="300"/>
+    <material name="grid" class="/" texture="grid" texrepeat="40 40" reflectance="0.2"/>
+  </asset>
   <worldbody>
-    <light name="sun" class="/" directional="true" pos="0 0 2" dir="0 0 -1"/>
-    <geom name="floor" class="/" type="plane" contype="1" conaffinity="1" size="0 0 0.05"/>
+    <light name="sun" class="/" directional="true" pos="0 0 5" dir="0 0 -1"/>
+    <geom name="floor" class="/" type="plane" contype="1" conaffinity="1" size="0 0 0.05" material="grid"/>
     <body name="torso" pos="0 0 0.13">
       <freejoint name="root"/>
       <geom name="torso_geom" class="/" type="cylinder" size="0.08 0.015" density="600"/>

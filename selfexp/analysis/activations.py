@@ -12,6 +12,7 @@ from selfexp import rundir
 from selfexp.analysis.errors import AnalysisError
 from selfexp.policy import PolicyNet
 
+
 @dataclass
 class LayerState:
     """One layer of one checkpoint: which units are alive, their unit-norm z-scored traces and R."""

@@ -7,7 +7,7 @@ input stops the job with one clear message and never leaves half a set of output
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import yaml
@@ -171,6 +171,12 @@ def render_figures(
     ]
 
 
+def default_min_source_cycle(structure) -> int:
+    """30 % of the analysed runs' cycles, rounded down: the paper's "source cycle > 15" of 50 cycles."""
+    cycles = 1 + max(rec.ckpt.cycle for rec in structure.checkpoints)
+    return int(0.3 * cycles)
+
+
 def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
     """Analyse the configured runs and write tables, stats.json, figures and report.html to `output_dir`."""
     validate(cfg)
@@ -191,6 +197,8 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         timer=timer,
         progress=cfg.progress,
     )
+    if cfg.min_source_cycle is None:
+        cfg = replace(cfg, min_source_cycle=default_min_source_cycle(structure))
     scopes = scopes_of(structure)
     all_ckpt_rows: list[dict] = []
     all_trans_rows: list[dict] = []

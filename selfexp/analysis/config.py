@@ -50,8 +50,9 @@ class AnalysisConfig:
     seed: int = 0
     # a unit is dead when the std of its post-activation output over the T states is <= min_std
     min_std: float = 1e-5
-    # a transition enters the statistics when its source cycle (as numbered in the manifest, from 0) is >= this
-    min_source_cycle: int = 15
+    # a transition enters the statistics when its source cycle (as numbered in the manifest, from 0) is >= this;
+    # null = 30 % of the runs' cycles, rounded down (the paper's 15 of 50; 0 for the 2-cycle demo)
+    min_source_cycle: int | None = None
     # continual runs: count only neighbouring checkpoints whose behaviours differ (control runs use every pair)
     require_behavior_change: bool = True
     # benchmark of the second one-sided z-test, in percentage points (paper §S6 test B)

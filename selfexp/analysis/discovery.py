@@ -48,8 +48,10 @@ class RunInfo:
 
 
 def condition_of(manifest: dict) -> str:
-    """`continual` when the curriculum cycles through several behaviours, `control` for a single behaviour."""
+    """`control` for a single-behaviour curriculum (the manifest's `curriculum.control`), else `continual`."""
     curriculum = manifest.get("curriculum", {})
+    if isinstance(curriculum.get("control"), bool):
+        return CONTROL if curriculum["control"] else CONTINUAL
     behaviors = curriculum.get("behaviors") or sorted({p.get("behavior") for p in manifest.get("phases", [])})
     return CONTINUAL if len(set(behaviors)) > 1 else CONTROL
 

@@ -351,6 +351,7 @@ def fig_overlay(structure: Structure, labels: dict, orders: dict, min_source_cyc
                 stack.append(img)
             if not stack:
                 _empty(ax, f"no checkpoint with cycle >= {min_source_cycle}")
+                ax.set_title(f"{cond} {name}", fontsize=8)
                 continue
             with warnings.catch_warnings():
                 warnings.simplefilter(

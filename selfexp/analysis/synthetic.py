@@ -244,7 +244,12 @@ def write_synthetic_run(path: str | Path, spec: SyntheticSpec | None = None, **o
         "action_dim": spec.act_dim,
         "joint_names": [f"joint_{j}" for j in range(spec.act_dim)],
     }
-    curriculum = {"name": spec.curriculum, "behaviors": list(spec.behaviors), "cycles": spec.cycles}
+    curriculum = {
+        "name": spec.curriculum,
+        "behaviors": list(spec.behaviors),
+        "cycles": spec.cycles,
+        "control": len(set(spec.behaviors)) == 1,
+    }
     manifest = rundir.new_manifest(
         seed=spec.seed,
         robot=robot,

@@ -94,6 +94,8 @@ class BatchedMujocoEnv(EnvBase):
         # solver warm start from zero at every control step, so results never depend on thread scheduling
         self._warmstart = np.zeros((n, self._nv))
         self._models = [m] * n
+        # one contiguous chunk of worlds per thread: fewer pool tasks than MuJoCo's default of 10 per thread
+        self._chunk = -(-n // self._nthread)
         self._qpos_slice = slice(1, 1 + self._nq)
         self._qvel_slice = slice(1 + self._nq, 1 + self._nq + self._nv)
         dev = self.device
@@ -299,31 +301,20 @@ class BatchedMujocoEnv(EnvBase):
 
     def _physics_step(self) -> None:
         """Advance every world by `substeps` physics steps under the controls in `self._ctrl`."""
-        if self._pool is not None:
-            # the fast path: shapes are fixed at construction, so MuJoCo's checks and allocations are skipped
-            self._pool.rollout(
-                self._models,
-                self._datas,
-                self._state,
-                self._ctrl,
-                skip_checks=True,
-                nstep=self.cfg.substeps,
-                initial_warmstart=self._warmstart,
-                state=self._out,
-                sensordata=self._out_sens,
-            )
-        else:
-            mj_rollout.rollout(
-                self._models,
-                self._datas,
-                self._state,
-                self._ctrl,
-                skip_checks=True,
-                nstep=self.cfg.substeps,
-                initial_warmstart=self._warmstart,
-                state=self._out,
-                sensordata=self._out_sens,
-            )
+        # the fast path: shapes are fixed at construction, so MuJoCo's checks and allocations are skipped
+        rollout = self._pool.rollout if self._pool is not None else mj_rollout.rollout
+        rollout(
+            self._models,
+            self._datas,
+            self._state,
+            self._ctrl,
+            skip_checks=True,
+            nstep=self.cfg.substeps,
+            initial_warmstart=self._warmstart,
+            state=self._out,
+            sensordata=self._out_sens,
+            chunk_size=self._chunk,
+        )
 
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.default_rng(seed)
