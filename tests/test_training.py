@@ -268,3 +268,14 @@ def test_no_checkpoint_is_loaded_with_pickle():
         if "import pickle" in text or "allow_pickle=True" in text:
             offenders.append(str(path))
     assert offenders == []
+
+
+def test_hexapod_trains_through_the_same_app(tmp_path):
+    run_dir = tmp_path / "run"
+    run_app("launch/train.py", "robot=hexapod", "network=hexapod", "profile=smoke", "profile.cycles=1",
+            "logger=none", f"hydra.run.dir={run_dir}", cwd=tmp_path)  # fmt: skip
+    m = rundir.read_manifest(run_dir)
+    assert m["robot"]["obs_dim"] == 66 and m["robot"]["action_dim"] == 18 and m["network"]["width"] == 250
+    ck = rundir.checkpoints(run_dir)[-1]
+    assert ck.reference()["observations"].shape[1] == 66
+    assert rundir.load_actor(ck.path, m).hidden_1.linear.weight.shape == (250, 250)

@@ -1,12 +1,13 @@
 # @package _global_
 # Fig. 4 across cycles on this 2-core CPU: 10 cycles (30 phases) of 1000-step episodes, sized for < 8 hours
+# (estimate: 30 phases x 57,600 updates at ~110 updates/s = ~4.4 h, leaving room for retries)
 profile:
   name: overnight
   cycles: 10
   num_envs: 32
   max_episode_steps: 1000
   steps_per_batch: 8
-  updates_per_step: 8.0
+  updates_per_step: 12.0
   batch_size: 256
   buffer_size: 1000000
   warmup_steps: 10240
