@@ -131,10 +131,7 @@ def finish(logger) -> None:
     if _is_wandb_run(exp):
         exp.finish()
     elif hasattr(logger, "flush"):
-        try:
-            logger.flush()
-        except Exception:
-            pass
+        logger.flush()
 
 
 def _is_wandb_run(exp) -> bool:

@@ -144,7 +144,13 @@ class BatchedMujocoEnv(EnvBase):
         return st[:, self._qpos_slice], st[:, self._qvel_slice]
 
     def _body_state(
-        self, qpos: torch.Tensor, qvel: torch.Tensor, prev_potential: torch.Tensor
+        self,
+        qpos: torch.Tensor,
+        qvel: torch.Tensor,
+        action: torch.Tensor,
+        prev_action: torch.Tensor,
+        prev_potential: torch.Tensor,
+        streak: torch.Tensor,
     ) -> S.BodyState:
         return S.body_state(
             qpos,
@@ -153,10 +159,10 @@ class BatchedMujocoEnv(EnvBase):
             joint_dof_idx=self._joint_dof_idx,
             joint_lower=self._joint_lower,
             joint_upper=self._joint_upper,
-            action=self._action,
-            prev_action=self._prev_action,
+            action=action,
+            prev_action=prev_action,
             prev_potential=prev_potential,
-            yaw_streak_s=self._streak.to(torch.float32) * self.control_dt,
+            yaw_streak_s=streak.to(torch.float32) * self.control_dt,
             target_xy=self._target_xy,
             physics_dt=self.physics_dt,
             fall_height=self.fall_height,
@@ -192,7 +198,7 @@ class BatchedMujocoEnv(EnvBase):
         qpos, qvel = self._qpos_qvel()
         pos_xy = qpos[:, 0:2]
         self._potential[idx_t] = S.potential(pos_xy[idx_t], self._target_xy, self.physics_dt)
-        s = self._body_state(qpos, qvel, self._potential)
+        s = self._body_state(qpos, qvel, self._action, self._prev_action, self._potential, self._streak)
         zeros = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         return TensorDict(
             {
@@ -239,21 +245,7 @@ class BatchedMujocoEnv(EnvBase):
         qpos = state[:, self._qpos_slice]
         qvel = state[:, self._qvel_slice]
         streak = R.update_streak(streak, qvel[:, 3:6], self._params)
-        s = S.body_state(
-            qpos,
-            qvel,
-            joint_qpos_idx=self._joint_qpos_idx,
-            joint_dof_idx=self._joint_dof_idx,
-            joint_lower=self._joint_lower,
-            joint_upper=self._joint_upper,
-            action=action,
-            prev_action=prev_action,
-            prev_potential=prev_potential,
-            yaw_streak_s=streak.to(torch.float32) * self.control_dt,
-            target_xy=self._target_xy,
-            physics_dt=self.physics_dt,
-            fall_height=self.fall_height,
-        )
+        s = self._body_state(qpos, qvel, action, prev_action, prev_potential, streak)
         terms = torch.stack(tuple(R.reward_terms(s, self.behavior).values()), dim=-1)
         reward = terms.sum(-1)
         steps = steps + 1

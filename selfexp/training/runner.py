@@ -19,6 +19,7 @@ from selfexp import dashboard, rundir
 from selfexp.config import TrainConfig
 from selfexp.envs import BatchedMujocoEnv, deterministic_rollout, make_env
 from selfexp.io import load_tensors
+from selfexp.policy import PolicyNet
 from selfexp.robots import observation_layout
 from selfexp.training.plateau import PlateauDetector, PlateauStats
 from selfexp.training.sac import NonFiniteLoss, SACAgent, make_agent, make_replay_buffer, network_spec
@@ -254,6 +255,8 @@ class CurriculumRunner:
                 "random_return": manifest["random_returns"].get(behavior),
                 "incoming": manifest["incoming"],
                 "wall_time_s": result.wall_time_s,
+                # (phase env steps, mean return of the recent window) at every log interval
+                "return_history": [[s, r] for s, r in result.history if math.isfinite(r)],
                 "created": rundir.now_iso(),
             }
             rundir.write_checkpoint(
@@ -310,8 +313,6 @@ class CurriculumRunner:
 
     def _reference(self, behavior: str, actor_state: dict, seed: int) -> dict[str, np.ndarray]:
         """One deterministic episode of the attempt's policy: the states the analysis compares on."""
-        from selfexp.policy import PolicyNet
-
         net = PolicyNet(self.spec)
         net.load_state_dict(actor_state)
         net.eval()
@@ -384,6 +385,7 @@ class CurriculumRunner:
         t_start = time.perf_counter()
         t_collect = t_update = 0.0
         last_log = 0
+        checked_episodes = -1
         losses: dict[str, torch.Tensor] = {}
         bar = tqdm(
             total=c.plateau.max_steps,
@@ -433,7 +435,8 @@ class CurriculumRunner:
                         base_step + steps,
                         bar,
                     )
-                if steps >= c.plateau.min_steps:
+                if steps >= c.plateau.min_steps and detector.episodes != checked_episodes:
+                    checked_episodes = detector.episodes  # the windows only change when episodes end
                     stats = detector.stats()
                     if stats.plateaued:
                         reason = "plateau"
