@@ -81,6 +81,10 @@ def test_incompatible_run_directory_is_refused(smoke_run, tmp_path):
     )
     assert proc.returncode != 0
     assert "network differs (width: saved 150 vs requested 64)" in proc.stderr + proc.stdout
+    proc = run_app("launch/train.py", "profile=smoke", "logger=none", "robot=hexapod", f"hydra.run.dir={smoke_run}",
+                   cwd=tmp_path, check=False)  # fmt: skip
+    assert proc.returncode != 0
+    assert "was trained on robot 'quadruped', not 'hexapod'" in proc.stderr + proc.stdout
     manifest = json.loads((smoke_run / "manifest.json").read_text())
     manifest["schema_version"] = 99
     other = tmp_path / "future"
