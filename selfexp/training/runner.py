@@ -170,6 +170,11 @@ class CurriculumRunner:
             self.echo(
                 f"selfexp: resuming {self.run_dir} at phase {manifest['next_phase']}/{self.total_phases}"
             )
+        else:
+            self.echo(
+                f"selfexp: training {self.cfg.robot.name} through {self.cfg.curriculum.name} "
+                f"({self.total_phases} phases, profile {self.cfg.profile.name}, seed {self.cfg.seed}) into {self.run_dir}"
+            )
         threads = self.cfg.profile.threads
         if threads > 0:
             torch.set_num_threads(threads)
@@ -189,6 +194,7 @@ class CurriculumRunner:
             manifest["status"] = "finished"
             rundir.write_manifest(self.run_dir, manifest)
             self.echo(summary_table(manifest))
+            self.echo(f"selfexp: finished; checkpoints and manifest in {self.run_dir}")
             if self.logger is not None:
                 rows = summary_rows(manifest)
                 dashboard.log_table(self.logger, "phases", SUMMARY_COLUMNS, rows)
