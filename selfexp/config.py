@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from selfexp import dashboard
 from selfexp.dashboard import LoggerConfig
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
 from selfexp.policy import ACTIVATIONS
@@ -226,5 +227,5 @@ def register_configs() -> None:
     cs.store(group="network", name="network_schema", node=NetworkConfig)
     cs.store(group="sac", name="sac_schema", node=SACConfig)
     cs.store(group="plateau", name="plateau_schema", node=PlateauConfig)
-    cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+    dashboard.register_config()
     cs.store(group="profile", name="profile_schema", node=ProfileConfig)

@@ -33,6 +33,15 @@ class LoggerConfig:
             raise ValueError(f"logger.mode={self.mode!r} is not one of auto, online, offline")
 
 
+def register_config() -> None:
+    """Register LoggerConfig as `logger/logger_schema` in Hydra's ConfigStore, once for every app."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    if "logger_schema.yaml" not in cs.repo.get("logger", {}):
+        cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+
+
 def wandb_credentials_present() -> bool:
     """True when an API key is in the environment or in ~/.netrc for the W&B host."""
     if os.environ.get("WANDB_API_KEY"):

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 from hydra.core.config_store import ConfigStore
 
+from selfexp import dashboard
 from selfexp.analysis.errors import AnalysisError
 from selfexp.dashboard import LoggerConfig
 
@@ -107,12 +108,11 @@ def validate(cfg: AnalysisConfig) -> None:
 
 
 def register_configs() -> None:
-    """Register the analysis schemas (and the logger schema when no other app registered it yet)."""
+    """Register the analysis schemas and the shared logger schema."""
     cs = ConfigStore.instance()
     cs.store(name="analysis_schema", node=AnalysisConfig)
     cs.store(group="variant", name="variant_schema", node=VariantConfig)
-    if "logger_schema.yaml" not in cs.repo.get("logger", {}):
-        cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+    dashboard.register_config()
 
 
 register_configs()
