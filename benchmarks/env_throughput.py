@@ -77,8 +77,10 @@ def _mujoco_rollout(
     st0 = np.zeros(r.nstate)
     mujoco.mj_getState(m, d, st0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     state = np.tile(st0, (n, 1))
-    rng = np.random.default_rng(0)
-    ctrl = rng.uniform(-1, 1, size=(n, SUBSTEPS, m.nu))
+    # the same action stream as `selfexp_env` (64 random action batches, cycled): physics cost depends on the
+    # motion (contacts), so the limit and our env must simulate the same thing
+    acts = _action_stream(n, m.nu).double().numpy()
+    ctrl = np.zeros((n, SUBSTEPS, m.nu))
     out = np.zeros((n, SUBSTEPS, r.nstate))
     sens = np.zeros((n, SUBSTEPS, m.nsensordata))
     ws = np.zeros((n, m.nv))
@@ -88,6 +90,7 @@ def _mujoco_rollout(
     with rollout.Rollout(nthread=nthread) as pool:
 
         def step():
+            np.copyto(ctrl, acts[calls[0] % 64][:, None, :])
             pool.rollout(models, datas, state, ctrl, skip_checks=True, nstep=SUBSTEPS, initial_warmstart=ws,
                          state=out, sensordata=sens, chunk_size=chunk)  # fmt: skip
             np.copyto(state, out[:, -1])
@@ -98,10 +101,21 @@ def _mujoco_rollout(
         return _rate(step, n * SUBSTEPS, seconds, repeats)
 
 
-def selfexp_env(robot: str, n: int, seconds: float, repeats: int, compile_env: bool) -> float:
+def _action_stream(n: int, nu: int) -> torch.Tensor:
+    """64 batches of uniform random actions in [-1, 1] (seeded), cycled by every benchmark loop."""
+    g = torch.Generator().manual_seed(0)
+    return torch.rand(64, n, nu, generator=g) * 2 - 1
+
+
+def selfexp_env(
+    robot: str, n: int, seconds: float, repeats: int, compile_env: bool, physics: bool = True
+) -> float:
+    """Our env through TorchRL's step_and_maybe_reset; physics=False skips the MuJoCo call (a diagnostic:
+    what TorchRL and our observation/reward code cost on their own)."""
     env = make_env(robot, "walk", num_envs=n, seed=0, compile=compile_env)
-    torch.manual_seed(0)
-    actions = torch.rand(64, n, env.action_spec.shape[-1]) * 2 - 1
+    actions = _action_stream(n, env.action_spec.shape[-1])
+    if not physics:
+        env._physics_step = lambda: None
     td = env.reset()
     i = [0]
 
@@ -191,6 +205,9 @@ def main() -> None:
         add("selfexp batched env (eager)", n, selfexp_env(args.robot, n, s, r, False))
         if not args.no_compile:
             add("selfexp batched env (compiled obs/reward)", n, selfexp_env(args.robot, n, s, r, True))
+        if n == 64:
+            rate = selfexp_env(args.robot, n, s, r, not args.no_compile, physics=False)
+            add("selfexp env with physics skipped (overhead only)", n, rate)
     add("Gymnasium Ant-v5, single env", 1, gym_ant(0, s, r))
     add("Gymnasium Ant-v5, SyncVectorEnv", 8, gym_ant(8, s, r, "sync"))
     add("Gymnasium Ant-v5, AsyncVectorEnv", 8, gym_ant(8, s, r, "async"))
@@ -204,12 +221,12 @@ def main() -> None:
     limit64 = get("MuJoCo rollout, " + str(ncpu), 64)
     gym1 = get("Gymnasium Ant-v5, single", 1)
     targets = {}
-    for label in ("selfexp batched env (eager)", "selfexp batched env (compiled"):
+    for label in ("selfexp batched env (eager)", "selfexp batched env (compiled obs/reward)"):
         try:
             ours = get(label, 64)
         except StopIteration:
             continue
-        targets[label.rstrip("(")] = {
+        targets[label] = {
             "fraction_of_mujoco_multithreaded_at_64": ours / limit64,
             "meets_90_percent": ours / limit64 >= 0.9,
             "times_gymnasium_single_ant_v5": ours / gym1,

@@ -1,7 +1,7 @@
 """SAC update throughput (TorchRL SACLoss vs plain PyTorch vs the GEMM ceiling) and whole-loop env-steps/s
 (selfexp at the demo settings vs Stable-Baselines3 SAC on Gymnasium's Ant-v5 at the same UTD).
 
-    python benchmarks/train_throughput.py [--seconds 3] [--loop-steps 20000] [--skip-sb3] [--out ...]
+    python benchmarks/train_throughput.py [--seconds 1] [--repeats 5] [--loop-steps 61440] [--skip-sb3] [--out ...]
 
 Targets: our update within 1.2x of plain PyTorch at every batch size; >= 60 % of the GEMM ceiling at
 batch >= 1024 on both cores; the training loop >= 1.5x SB3's env-steps/s at equal update-to-data ratio.
@@ -79,9 +79,10 @@ class PlainSAC:
         for p in (*self.t1.parameters(), *self.t2.parameters()):
             p.requires_grad_(False)
         self.log_alpha = torch.zeros((), requires_grad=True)
-        self.oa = torch.optim.Adam(self.actor.parameters(), 3e-4)
-        self.oq = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], 3e-4)
-        self.oal = torch.optim.Adam([self.log_alpha], 3e-3)
+        # the same optimiser settings as selfexp's agent (fused Adam), so only the loss code differs
+        self.oa = torch.optim.Adam(self.actor.parameters(), 3e-4, fused=True)
+        self.oq = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], 3e-4, fused=True)
+        self.oal = torch.optim.Adam([self.log_alpha], 3e-3, fused=True)
         self.target_params = [*self.t1.parameters(), *self.t2.parameters()]
         self.params = [*self.q1.parameters(), *self.q2.parameters()]
 
@@ -117,8 +118,8 @@ class PlainSAC:
             opt.zero_grad(set_to_none=True)
         (lq + lpi + lal).backward()
         # the same gradient-norm clip as selfexp's update (sac.grad_clip = 1.0)
-        nn.utils.clip_grad_norm_(self.actor.parameters(), 1.0)
-        nn.utils.clip_grad_norm_(self.params, 1.0)
+        nn.utils.clip_grad_norm_(self.actor.parameters(), 1.0, foreach=True)
+        nn.utils.clip_grad_norm_(self.params, 1.0, foreach=True)
         self.oa.step()
         self.oq.step()
         self.oal.step()
@@ -126,52 +127,61 @@ class PlainSAC:
             torch._foreach_lerp_(self.target_params, self.params, 0.003)
 
 
-def update_rate(fn, b: int, seconds: float, repeats: int) -> float:
-    for _ in range(5):
-        fn()
-    rates = []
-    for _ in range(repeats):
-        k, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
+def interleaved_rates(fns: dict, b: int, seconds: float, repeats: int) -> dict[str, float]:
+    """Median samples/s of each update function, measured in turns (A B C A B C ...) so that drift in this
+    VM's speed hits every variant alike."""
+    for fn in fns.values():
+        for _ in range(5):  # warm-up (and, for compiled variants, the one-off trace)
             fn()
-            k += 1
-        rates.append(k * b / (time.perf_counter() - t0))
-    return statistics.median(rates)
+    rates: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            n, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < seconds:
+                fn()
+                n += 1
+            rates[k].append(n * b / (time.perf_counter() - t0))
+    return {k: statistics.median(v) for k, v in rates.items()}
 
 
 def update_rows(threads: int, seconds: float, repeats: int, compile_too: bool) -> list[dict]:
     torch.set_num_threads(threads)
-    torch.manual_seed(0)
     from torchrl.data import Bounded
 
     spec = Bounded(-1.0, 1.0, shape=(1, ACT))
     rows = []
     for width in (150, 256):
+        net = NetworkConfig(width=width)
         for b in (256, 1024, 4096):
+            torch._dynamo.reset()  # each shape traced fresh, as in a training run
+            torch.manual_seed(0)
             td = batch(b)
-            ours = make_agent(NetworkConfig(width=width), SACConfig(), network_spec(NetworkConfig(width=width), OBS, ACT),
-                              spec, torch.device("cpu"))  # fmt: skip
-            row = {"threads": threads, "width": width, "batch": b}
-            row["torchrl_samples_per_s"] = update_rate(lambda a=ours, t=td: a.update(t), b, seconds, repeats)
-            if compile_too:
-                ours_c = make_agent(NetworkConfig(width=width), SACConfig(compile=True),
-                                    network_spec(NetworkConfig(width=width), OBS, ACT), spec, torch.device("cpu"))  # fmt: skip
-                row["torchrl_compiled_samples_per_s"] = update_rate(
-                    lambda a=ours_c, t=td: a.update(t), b, seconds, repeats
-                )
+            fns = {}
+            for key, sac in (("torchrl", SACConfig()), ("torchrl_compiled", SACConfig(compile=True))):
+                if key == "torchrl_compiled" and not compile_too:
+                    continue
+                agent = make_agent(net, sac, network_spec(net, OBS, ACT), spec, torch.device("cpu"))
+                fns[key] = lambda a=agent, t=td: a.update(t)
             plain = PlainSAC(width)
-            row["plain_samples_per_s"] = update_rate(lambda a=plain, t=td: a.update(t), b, seconds, repeats)
-            row["flops_per_sample"] = flops_per_sample(width)
+            fns["plain"] = lambda a=plain, t=td: a.update(t)
+            rates = interleaved_rates(fns, b, seconds, repeats)
+            row = {
+                "threads": threads,
+                "width": width,
+                "batch": b,
+                "flops_per_sample": flops_per_sample(width),
+            }
+            row.update({f"{k}_samples_per_s": v for k, v in rates.items()})
             rows.append(row)
-            best = max(row.get("torchrl_compiled_samples_per_s", 0.0), row["torchrl_samples_per_s"])
-            print(f"  thr {threads} width {width:>3} batch {b:>4}: torchrl {row['torchrl_samples_per_s']:>8,.0f}"
-                  + (f"  compiled {row['torchrl_compiled_samples_per_s']:>8,.0f}" if compile_too else "")
-                  + f"  plain {row['plain_samples_per_s']:>8,.0f}  plain/ours {row['plain_samples_per_s'] / best:.2f}",
+            best = max(rates["torchrl"], rates.get("torchrl_compiled", 0.0))
+            print(f"  thr {threads} width {width:>3} batch {b:>4}: torchrl {rates['torchrl']:>8,.0f}"
+                  + (f"  compiled {rates['torchrl_compiled']:>8,.0f}" if compile_too else "")
+                  + f"  plain {rates['plain']:>8,.0f}  plain/ours {rates['plain'] / best:.2f}",
                   flush=True)  # fmt: skip
     return rows
 
 
-def selfexp_loop(steps: int, warmup: int) -> dict:
+def selfexp_loop(steps: int, warmup: int, overrides: list[str]) -> dict:
     """Env-steps/s of one training phase at the demo profile's settings (walk, quadruped)."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -183,7 +193,8 @@ def selfexp_loop(steps: int, warmup: int) -> dict:
     conf = Path(__file__).resolve().parents[1] / "conf"
     with initialize_config_dir(str(conf), version_base="1.3"):
         cfg = compose("train", overrides=["profile=demo", "logger=none", f"plateau.min_steps={steps}",
-                                          f"plateau.max_steps={steps}", f"profile.warmup_steps={warmup}"])  # fmt: skip
+                                          f"plateau.max_steps={steps}", f"profile.warmup_steps={warmup}",
+                                          *overrides])  # fmt: skip
     tc = OmegaConf.to_object(cfg)
     tmp = Path("benchmarks/results/_loop_run")
     runner = CurriculumRunner(tc, tmp, echo=lambda *a: None)
@@ -202,6 +213,8 @@ def selfexp_loop(steps: int, warmup: int) -> dict:
         "batch_size": p.batch_size,
         "num_envs": p.num_envs,
         "width": tc.network.width,
+        "sac_compile": tc.sac.compile,
+        "overrides": overrides,
     }
 
 
@@ -231,11 +244,18 @@ def sb3_loop(steps: int, warmup: int, utd: float, batch_size: int, width: int) -
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=2.0)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--loop-steps", type=int, default=20480)
+    ap.add_argument("--seconds", type=float, default=1.0)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--loop-steps", type=int, default=61440)
     ap.add_argument("--loop-warmup", type=int, default=4096)
     ap.add_argument("--skip-sb3", action="store_true")
+    ap.add_argument(
+        "--loop-override",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra Hydra override for our training loop (repeatable), e.g. sac.compile=false",
+    )
     ap.add_argument("--loops-only", action="store_true", help="skip the update table, measure the loops")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="benchmarks/results/train_throughput.json")
@@ -250,8 +270,9 @@ def main() -> None:
     print(f"  1 thread {result['gemm_flops_1_thread'] / 1e9:.1f} GFLOP/s, {ncpu} threads "
           f"{result['gemm_flops_all_threads'] / 1e9:.1f} GFLOP/s")  # fmt: skip
     print("SAC update, samples/s:")
-    rows = update_rows(1, args.seconds, args.repeats, False) + update_rows(ncpu, args.seconds, args.repeats,
-                                                                             not args.no_compile)  # fmt: skip
+    rows = update_rows(1, args.seconds, args.repeats, not args.no_compile) + update_rows(
+        ncpu, args.seconds, args.repeats, not args.no_compile
+    )
     for row in rows:
         gemm = result["gemm_flops_all_threads"] if row["threads"] == ncpu else result["gemm_flops_1_thread"]
         row["gemm_ceiling_samples_per_s"] = gemm / row["flops_per_sample"]
@@ -274,7 +295,7 @@ def loops(args, result: dict) -> None:
     """The whole-loop comparison (selfexp demo settings vs SB3 at the same UTD), written with `result`."""
     torch.set_num_threads(os.cpu_count() or 1)
     print("\nwhole training loop:")
-    ours = selfexp_loop(args.loop_steps, args.loop_warmup)
+    ours = selfexp_loop(args.loop_steps, args.loop_warmup, args.loop_override)
     print(f"  {ours['what']}: {ours['env_steps_per_s']:,.0f} env-steps/s "
           f"({ours['updates']} updates, UTD {ours['updates_per_env_step']:.3f})")  # fmt: skip
     result["loops"] = [ours]

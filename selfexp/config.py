@@ -16,6 +16,7 @@ from selfexp.policy import ACTIVATIONS
 from selfexp.robots import TRAINABLE_ROBOTS
 
 CARRY_MODES = ("actor", "actor_critic")
+COMPILE_BACKENDS = ("aot_eager", "inductor")
 ON_FAIL = ("revert", "accept")
 
 
@@ -91,12 +92,27 @@ class SACConfig:
     grad_clip: float = 1.0
     # what a phase inherits from the previous one: `actor` (the paper) or `actor_critic` (the authors' code)
     carry: str = "actor"
-    # run the SAC loss through torch.compile (removes most TorchRL overhead; ~30 s to compile per phase)
+    # run the SAC loss and its backward through torch.compile (traced once per process, ~10 s)
     compile: bool = False
+    # `aot_eager` traces away TorchRL's Python overhead and keeps PyTorch's own CPU kernels (fastest on CPU,
+    # benchmarks/train_throughput.py); `inductor` generates fused kernels (for GPUs)
+    compile_backend: str = "aot_eager"
+    # the two Q-nets through torch.vmap (batched matmuls) or one after the other (eager on CPU ~10 % faster:
+    # no expanded input copies, bias fused into the matmul); null = vmap exactly when compiled
+    vmap_qnets: bool | None = None
 
     def __post_init__(self) -> None:
         if self.carry not in CARRY_MODES:
             raise ValueError(f"sac.carry={self.carry!r}: choose one of {', '.join(CARRY_MODES)}")
+        if self.compile and self.vmap_qnets is False:
+            raise ValueError(
+                "sac.vmap_qnets=false with sac.compile=true: TorchRL's one-after-the-other Q-net path changes "
+                "global pytree state, so torch.compile would retrace every update; use sac.vmap_qnets=null"
+            )
+        if self.compile_backend not in COMPILE_BACKENDS:
+            raise ValueError(
+                f"sac.compile_backend={self.compile_backend!r}: choose one of {', '.join(COMPILE_BACKENDS)}"
+            )
 
 
 @dataclass

@@ -179,7 +179,7 @@ def test_fall_termination_is_an_option():
         state = torch.from_numpy(env._state).float()
         state[0, 1 + 2] = 0.2  # world 0's torso below the quadruped's 0.31 m fall height
         a = torch.zeros(2, 8)
-        *_, reward, _pot, _streak, _steps, terminated, truncated = env._compute(
+        *_, reward, _pot, _streak, _steps, terminated, truncated, _action = env._compute(
             state, a, a, env._potential, env._streak, env._steps
         )
         assert terminated.tolist() == ([True, False] if flag else [False, False])

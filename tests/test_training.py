@@ -237,10 +237,12 @@ def test_two_job_sweep_through_the_joblib_launcher(tmp_path):
         ("network.widht=64", "Could not override 'network.widht'"),
         ("network.activation=gelu", "network.activation='gelu': choose one of relu, elu, tanh, leaky_relu"),
         ("curriculum=walk_jump", "Could not find 'curriculum/walk_jump'"),
+        ("sac.compile_backend=tensorrt", "sac.compile_backend='tensorrt': choose one of aot_eager, inductor"),
+        ("sac.compile=true sac.vmap_qnets=false", "use sac.vmap_qnets=null"),
     ],
 )
 def test_wrong_overrides_fail_at_start_up_with_a_clear_message(tmp_path, override, message):
-    proc = run_app("launch/train.py", "profile=smoke", "logger=none", override, f"runs_root={tmp_path}",
+    proc = run_app("launch/train.py", "profile=smoke", "logger=none", *override.split(), f"runs_root={tmp_path}",
                    cwd=tmp_path, check=False)  # fmt: skip
     assert proc.returncode != 0
     err = proc.stderr + proc.stdout
@@ -283,3 +285,47 @@ def test_hexapod_trains_through_the_same_app(tmp_path):
     ck = rundir.checkpoints(run_dir)[-1]
     assert ck.reference()["observations"].shape[1] == 66
     assert rundir.load_actor(ck.path, m).hidden_1.linear.weight.shape == (250, 250)
+
+
+def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
+    """The speed options (Q-nets through vmap or one after the other, torch.compile) change no number."""
+    from tensordict import TensorDict
+    from torchrl.data import Bounded
+
+    from selfexp.config import NetworkConfig, SACConfig
+    from selfexp.training.sac import make_agent, network_spec
+
+    net = NetworkConfig(width=32)
+    spec, action_spec = network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8))
+    g = torch.Generator().manual_seed(0)
+    b = 64
+    batch = TensorDict(
+        {
+            "observation": torch.randn(b, 36, generator=g),
+            "action": torch.rand(b, 8, generator=g) * 2 - 1,
+            ("next", "observation"): torch.randn(b, 36, generator=g),
+            ("next", "reward"): torch.randn(b, 1, generator=g),
+            ("next", "done"): torch.zeros(b, 1, dtype=torch.bool),
+            ("next", "terminated"): torch.zeros(b, 1, dtype=torch.bool),
+            ("next", "truncated"): torch.zeros(b, 1, dtype=torch.bool),
+        },
+        batch_size=[b],
+    )
+    losses = {}
+    for name, sac in {
+        "vmap": SACConfig(vmap_qnets=True),
+        "sequential": SACConfig(vmap_qnets=False),
+        "compiled": SACConfig(compile=True),
+    }.items():
+        torch.manual_seed(1)  # the same initial weights in every variant
+        agent = make_agent(net, sac, spec, action_spec, torch.device("cpu"))
+        torch.manual_seed(2)  # the same reparameterised action samples
+        out = agent.update(batch.clone())
+        losses[name] = torch.stack([out["loss_qvalue"], out["loss_actor"], out["loss_alpha"]])
+    torch.testing.assert_close(losses["sequential"], losses["vmap"], rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(losses["compiled"], losses["vmap"], rtol=1e-5, atol=1e-5)
+    # the compiled loss is traced once: later updates, and a fresh agent of the next phase, reuse the trace
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for _ in range(3):
+            agent.update(batch.clone())
+        make_agent(net, SACConfig(compile=True), spec, action_spec, torch.device("cpu")).update(batch.clone())

@@ -16,6 +16,9 @@ profile:
   reference_steps: 250
   threads: 0
   log_every: 4096
+# the SAC loss traced once per process with aot_eager: ~10 s, then ~1.5 ms less per update at batch 256
+sac:
+  compile: true
 plateau:
   min_steps: 40960
   max_steps: 57344

@@ -14,6 +14,9 @@ profile:
   reference_steps: 1000
   threads: 0
   log_every: 16384
+# the SAC loss traced once per process with aot_eager: ~10 s, then ~1.5 ms less per update at batch 256
+sac:
+  compile: true
 plateau:
   min_steps: 98304
   max_steps: 163840

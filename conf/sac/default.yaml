@@ -10,5 +10,10 @@ target_tau: 0.003
 grad_clip: 1.0
 # actor (the paper) or actor_critic (what the authors' code carried between phases)
 carry: actor
-# torch.compile the SAC loss (faster updates after ~30 s of compilation per phase)
+# torch.compile the SAC loss and its backward (traced once per process, ~10 s)
 compile: false
+# aot_eager (fastest on CPU: no TorchRL Python overhead, PyTorch's own kernels) or inductor (GPUs)
+compile_backend: aot_eager
+# the two Q-nets through torch.vmap (true) or one after the other (false, faster eager on CPU);
+# null: vmap exactly when compiled (the sequential path cannot be compiled without retracing)
+vmap_qnets: null

@@ -88,6 +88,9 @@ class BatchedMujocoEnv(EnvBase):
         mujoco.mj_resetDataKeyframe(m, d, m.key(self.robot.constants.HOME_KEYFRAME).id)
         mujoco.mj_getState(m, d, self._template, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         self._state = np.tile(self._template, (n, 1))
+        # float32 copy of the state that the observation/reward maths reads (one numpy cast per step)
+        self._state32 = np.zeros(self._state.shape, dtype=np.float32)
+        self._state32_t = torch.from_numpy(self._state32)
         self._ctrl = np.zeros((n, cfg.substeps, self._nu))
         self._out = np.zeros((n, cfg.substeps, self.robot.nstate))
         self._out_sens = np.zeros((n, cfg.substeps, m.nsensordata))
@@ -216,21 +219,22 @@ class BatchedMujocoEnv(EnvBase):
             device=self.device,
         )
 
-    def _check_action(self, action: torch.Tensor) -> torch.Tensor:
+    def _check_action(self, action: torch.Tensor) -> None:
+        """Check the action batch and write it, clipped to [-1, 1], into every substep's controls."""
         expected = (self.num_envs, self._nu)
         if tuple(action.shape) != expected:
             raise ValueError(
                 f"action has shape {tuple(action.shape)}, but robot {self.cfg.robot!r} with num_envs="
                 f"{self.num_envs} takes actions of shape {expected}"
             )
-        action = action.to(device=self.device, dtype=torch.float32)
-        finite = torch.isfinite(action).all(-1)
-        if not bool(finite.all()):
-            bad = (~finite).nonzero().squeeze(-1).tolist()
+        # numpy on a zero-copy view: a few microseconds, where the same checks as torch ops cost ~0.1 ms a step
+        a = action.detach().to(device="cpu", dtype=torch.float32).numpy()
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a).all(-1)).tolist()
             raise ValueError(
                 f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}"
             )
-        return action.clamp(-1.0, 1.0)
+        np.clip(a[:, None, :], -1.0, 1.0, out=self._ctrl)
 
     def _compute(
         self,
@@ -242,6 +246,7 @@ class BatchedMujocoEnv(EnvBase):
         steps: torch.Tensor,
     ) -> tuple[torch.Tensor, ...]:
         """Observation, rewards and flags from the physics state after a step (pure torch, compilable)."""
+        action = action.clamp(-1.0, 1.0)
         qpos = state[:, self._qpos_slice]
         qvel = state[:, self._qvel_slice]
         streak = R.update_streak(streak, qvel[:, 3:6], self._params)
@@ -255,16 +260,25 @@ class BatchedMujocoEnv(EnvBase):
             reward = torch.where(terminated, torch.full_like(reward, self.behavior.fall_reward), reward)
         else:
             terminated = torch.zeros_like(truncated)
-        return S.observation(s), s.joint_pos, terms, reward, s.potential, streak, steps, terminated, truncated
+        obs = S.observation(s)
+        return obs, s.joint_pos, terms, reward, s.potential, streak, steps, terminated, truncated, action
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = self._check_action(tensordict.get("action"))
-        self._ctrl[:] = action.cpu().numpy()[:, None, :]
+        action = tensordict.get("action")
+        self._check_action(action)
         self._physics_step()
         np.copyto(self._state, self._out[:, -1])
-        state = torch.from_numpy(self._state).to(device=self.device, dtype=torch.float32)
-        obs, joint_pos, terms, reward, potential, streak, steps, terminated, truncated = self._compute_fn(
-            state, action, self._action, self._potential, self._streak, self._steps
+        np.copyto(self._state32, self._state, casting="same_kind")
+        state = self._state32_t if self.device.type == "cpu" else self._state32_t.to(self.device)
+        obs, joint_pos, terms, reward, potential, streak, steps, terminated, truncated, action = (
+            self._compute_fn(
+                state,
+                action.to(device=self.device, dtype=torch.float32),
+                self._action,
+                self._potential,
+                self._streak,
+                self._steps,
+            )
         )
         # in-place updates: EnvBase is an nn.Module, whose attribute assignment is slow
         self._prev_action.copy_(self._action)

@@ -100,8 +100,12 @@ class SACAgent:
             opt.zero_grad(set_to_none=True)
         total.backward()
         if self.grad_clip > 0:
-            nn.utils.clip_grad_norm_(self.loss.actor_network_params.values(True, True), self.grad_clip)
-            nn.utils.clip_grad_norm_(self.loss.qvalue_network_params.values(True, True), self.grad_clip)
+            nn.utils.clip_grad_norm_(
+                self.loss.actor_network_params.values(True, True), self.grad_clip, foreach=True
+            )
+            nn.utils.clip_grad_norm_(
+                self.loss.qvalue_network_params.values(True, True), self.grad_clip, foreach=True
+            )
         self.optim_actor.step()
         self.optim_critic.step()
         self.optim_alpha.step()
@@ -173,6 +177,7 @@ def make_agent(
         action_spec=action_spec,
         delay_actor=False,
         delay_qvalue=True,
+        deactivate_vmap=not (sac.compile if sac.vmap_qnets is None else sac.vmap_qnets),
     )
     loss.make_value_estimator(gamma=sac.gamma)
     updater = SoftUpdate(loss, tau=sac.target_tau)
@@ -188,7 +193,8 @@ def make_agent(
         optim_critic=torch.optim.Adam(critic_params, lr=sac.critic_lr, fused=fused),
         optim_alpha=torch.optim.Adam([loss.log_alpha], lr=sac.alpha_lr, fused=fused),
         grad_clip=sac.grad_clip,
-        loss_fn=torch.compile(loss) if sac.compile else None,
+        # dynamic=False: one batch size per run, so specialise instead of tracing symbolic shapes
+        loss_fn=torch.compile(loss, backend=sac.compile_backend, dynamic=False) if sac.compile else None,
     )
 
 
