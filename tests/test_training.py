@@ -329,3 +329,26 @@ def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
         for _ in range(3):
             agent.update(batch.clone())
         make_agent(net, SACConfig(compile=True), spec, action_spec, torch.device("cpu")).update(batch.clone())
+
+
+def test_random_policy_baseline_depends_on_the_run_seed_only(tmp_path):
+    """The random-policy returns beside each phase come out the same whatever drew random numbers before."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from selfexp.config import register_configs
+    from selfexp.training.runner import CurriculumRunner
+
+    register_configs()
+    with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("train", overrides=["profile=smoke", "logger=none", "seed=5"]))
+    results = []
+    for global_seed in (0, 123):
+        torch.manual_seed(global_seed)
+        manifest = {"random_returns": {}}
+        runner = CurriculumRunner(cfg, tmp_path / f"run{global_seed}", echo=lambda *a: None)
+        (tmp_path / f"run{global_seed}").mkdir()
+        runner._random_returns(manifest)
+        results.append(manifest["random_returns"])
+    assert set(results[0]) == {"walk", "wiggle", "bob"}
+    assert results[0] == results[1]

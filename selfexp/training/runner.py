@@ -209,7 +209,10 @@ class CurriculumRunner:
             if b in manifest["random_returns"]:
                 continue
             env = self._make_env(b, num_envs=min(16, self.cfg.profile.num_envs), seed=self.cfg.seed + 7)
-            with torch.no_grad():
+            # the random actions come from torch's global generator: seed it here (and restore it after), so
+            # the baseline depends on the run's seed only, not on what consumed random numbers before
+            with torch.no_grad(), torch.random.fork_rng():
+                torch.manual_seed(self.cfg.seed + 7)
                 td = env.rollout(self.cfg.profile.max_episode_steps, break_when_any_done=False)
             manifest["random_returns"][b] = float(td["next", "reward"].sum(-2).mean())
             env.close()
