@@ -1,6 +1,6 @@
 # @package _global_
 # the README's main command: the quadruped through walk -> wiggle -> bob, 2 cycles, on a 2-core CPU
-# (about 7 minutes on an idle 2-core Xeon; the SAC update, not physics, takes most of the time)
+# (about 5 minutes of training on an idle 2-core Xeon; the SAC update, not physics, takes most of the time)
 profile:
   name: demo
   cycles: 2
