@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +11,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def default_sigint() -> None:
+    """Popen preexec_fn: Ctrl-C reaches the child as KeyboardInterrupt even when this test run was started in
+    the background (where a shell sets SIGINT to 'ignore', and children inherit it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def app_env(**extra: str) -> dict[str, str]:

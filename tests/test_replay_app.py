@@ -18,6 +18,7 @@ from hardware_fixtures import JOINTS, calibration, expected_counts, sine_tape, w
 from selfexp.hardware.protocol import BROADCAST_ID, Command, Packet
 from selfexp.hardware.sim import PtyServoChain, ServoChain
 from selfexp.hardware.tape import SCHEMA_VERSION
+from tests.conftest import default_sigint
 
 REPO = Path(__file__).resolve().parents[1]
 CAL = calibration()
@@ -34,7 +35,13 @@ def app(tmp_path, *overrides: str, timeout: float = 60, wait: bool = True):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     if not wait:
         return subprocess.Popen(
-            cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+            cmd,
+            cwd=tmp_path,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            preexec_fn=default_sigint,
         )
     return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout)
 
@@ -221,6 +228,7 @@ def test_app_against_another_program_on_the_far_side_of_a_pty(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        preexec_fn=default_sigint,
     )
     try:
         port = re.search(r"simulated servo chain on (\S+)", sim.stdout.readline()).group(1)

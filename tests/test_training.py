@@ -16,7 +16,7 @@ import torch
 from selfexp import rundir
 from selfexp.envs import deterministic_rollout, make_env
 from selfexp.sweeps import expand_ranges
-from tests.conftest import ROOT, app_env, run_app
+from tests.conftest import ROOT, app_env, default_sigint, run_app
 
 
 def test_smoke_profile_end_to_end_and_checkpoints_reproduce_their_reference_states(smoke_run):
@@ -109,6 +109,7 @@ def _start_training(run_dir: Path, *extra: str) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
 
 
