@@ -144,22 +144,30 @@ def interleaved_rates(fns: dict, b: int, seconds: float, repeats: int) -> dict[s
     return {k: statistics.median(v) for k, v in rates.items()}
 
 
-def update_rows(threads: int, seconds: float, repeats: int, compile_too: bool) -> list[dict]:
+def update_rows(
+    threads: int,
+    seconds: float,
+    repeats: int,
+    compile_too: bool,
+    widths: tuple[int, ...] = (150, 256),
+    batches: tuple[int, ...] = (256, 1024, 4096),
+) -> list[dict]:
     torch.set_num_threads(threads)
     from torchrl.data import Bounded
 
     spec = Bounded(-1.0, 1.0, shape=(1, ACT))
     rows = []
-    for width in (150, 256):
+    for width in widths:
         net = NetworkConfig(width=width)
-        for b in (256, 1024, 4096):
+        for b in batches:
             torch._dynamo.reset()  # each shape traced fresh, as in a training run
             torch.manual_seed(0)
             td = batch(b)
+            variants = {"torchrl": SACConfig()}
+            if compile_too:
+                variants["torchrl_compiled"] = SACConfig(compile=True)
             fns = {}
-            for key, sac in (("torchrl", SACConfig()), ("torchrl_compiled", SACConfig(compile=True))):
-                if key == "torchrl_compiled" and not compile_too:
-                    continue
+            for key, sac in variants.items():
                 agent = make_agent(net, sac, network_spec(net, OBS, ACT), spec, torch.device("cpu"))
                 fns[key] = lambda a=agent, t=td: a.update(t)
             plain = PlainSAC(width)
@@ -257,6 +265,7 @@ def main() -> None:
         help="extra Hydra override for our training loop (repeatable), e.g. sac.compile=false",
     )
     ap.add_argument("--loops-only", action="store_true", help="skip the update table, measure the loops")
+    ap.add_argument("--fixed-only", action="store_true", help="only the fixed cost per update (batch 8)")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = ap.parse_args()
@@ -264,6 +273,9 @@ def main() -> None:
     result: dict = {"cpus": ncpu, "torch": torch.__version__}
     if args.loops_only:
         return loops(args, result)
+    if args.fixed_only:
+        result["fixed_cost"] = fixed_cost(ncpu, args)
+        return write(args.out, result, merge=True)
     print("GEMM rate (1024^3 float32):")
     result["gemm_flops_1_thread"] = gemm_rate(1)
     result["gemm_flops_all_threads"] = gemm_rate(ncpu)
@@ -288,7 +300,30 @@ def main() -> None:
         print(f"{r['threads']:>3} {r['width']:>5} {r['batch']:>5} {r['ours_best_samples_per_s']:>9,.0f} "
               f"{r['plain_samples_per_s']:>9,.0f} {r['gemm_ceiling_samples_per_s']:>9,.0f} {r['plain_over_ours']:>10.2f} "
               f"{100 * r['fraction_of_ceiling']:>5.0f}%")  # fmt: skip
+    result["fixed_cost"] = fixed_cost(ncpu, args)
     loops(args, result)
+
+
+def fixed_cost(threads: int, args) -> dict[str, float]:
+    """Milliseconds per update at batch 8, where the maths is next to nothing: the per-update cost of the code
+    around it (TorchRL and TensorDict for ours), width 150."""
+    print("\nfixed cost per update (batch 8, width 150):")
+    row = update_rows(threads, args.seconds, args.repeats, not args.no_compile, widths=(150,), batches=(8,))[
+        0
+    ]
+    ms = {k.removesuffix("_samples_per_s"): 8e3 / v for k, v in row.items() if k.endswith("_samples_per_s")}
+    print("  " + "  ".join(f"{k} {v:.2f} ms" for k, v in ms.items()))
+    return {"threads": threads, "width": 150, "batch": 8, "ms_per_update": ms}
+
+
+def write(path: str, result: dict, merge: bool) -> None:
+    """Write the JSON; a partial run (`--loops-only`, `--fixed-only`) updates its keys in an existing file."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if merge and out.is_file():
+        result = {**json.loads(out.read_text()), **result}
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
 
 
 def loops(args, result: dict) -> None:
@@ -308,12 +343,7 @@ def loops(args, result: dict) -> None:
         result["loops"].append(sb3)
         result["loop_speedup_vs_sb3"] = ours["env_steps_per_s"] / sb3["env_steps_per_s"]
         print(f"  speed-up over SB3: {result['loop_speedup_vs_sb3']:.2f}x (target 1.5x)")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if args.loops_only and out.is_file():
-        result = {**json.loads(out.read_text()), **result}
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {out}")
+    write(args.out, result, merge=args.loops_only)
 
 
 if __name__ == "__main__":

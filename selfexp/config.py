@@ -20,6 +20,12 @@ COMPILE_BACKENDS = ("aot_eager", "inductor")
 ON_FAIL = ("revert", "accept")
 
 
+def _require_choice(key: str, value: object, choices) -> None:
+    """A one-line error naming the key, the bad value and the valid choices."""
+    if value not in choices:
+        raise ValueError(f"{key}={value!r}: choose one of {', '.join(choices)}")
+
+
 @dataclass
 class RobotConfig:
     """The robot and its environment settings."""
@@ -33,8 +39,7 @@ class RobotConfig:
     reset_noise_scale: float = 0.1
 
     def __post_init__(self) -> None:
-        if self.name not in TRAINABLE_ROBOTS:
-            raise ValueError(f"robot.name={self.name!r}: choose one of {', '.join(TRAINABLE_ROBOTS)}")
+        _require_choice("robot.name", self.name, TRAINABLE_ROBOTS)
 
 
 @dataclass
@@ -69,10 +74,7 @@ class NetworkConfig:
             raise ValueError(f"network.depth={self.depth}: must be >= 1")
         if self.width < 1:
             raise ValueError(f"network.width={self.width}: must be >= 1")
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(
-                f"network.activation={self.activation!r}: choose one of {', '.join(ACTIVATIONS)}"
-            )
+        _require_choice("network.activation", self.activation, ACTIVATIONS)
 
 
 @dataclass
@@ -102,17 +104,18 @@ class SACConfig:
     vmap_qnets: bool | None = None
 
     def __post_init__(self) -> None:
-        if self.carry not in CARRY_MODES:
-            raise ValueError(f"sac.carry={self.carry!r}: choose one of {', '.join(CARRY_MODES)}")
+        _require_choice("sac.carry", self.carry, CARRY_MODES)
         if self.compile and self.vmap_qnets is False:
             raise ValueError(
                 "sac.vmap_qnets=false with sac.compile=true: TorchRL's one-after-the-other Q-net path changes "
                 "global pytree state, so torch.compile would retrace every update; use sac.vmap_qnets=null"
             )
-        if self.compile_backend not in COMPILE_BACKENDS:
-            raise ValueError(
-                f"sac.compile_backend={self.compile_backend!r}: choose one of {', '.join(COMPILE_BACKENDS)}"
-            )
+        _require_choice("sac.compile_backend", self.compile_backend, COMPILE_BACKENDS)
+
+    @property
+    def qnets_through_vmap(self) -> bool:
+        """Whether SACLoss evaluates the two Q-nets through torch.vmap (`vmap_qnets`; null: when compiled)."""
+        return self.compile if self.vmap_qnets is None else self.vmap_qnets
 
 
 @dataclass
@@ -142,8 +145,7 @@ class PlateauConfig:
     on_fail: str = "revert"
 
     def __post_init__(self) -> None:
-        if self.on_fail not in ON_FAIL:
-            raise ValueError(f"plateau.on_fail={self.on_fail!r}: choose one of {', '.join(ON_FAIL)}")
+        _require_choice("plateau.on_fail", self.on_fail, ON_FAIL)
         if self.window_episodes < 1:
             raise ValueError(f"plateau.window_episodes={self.window_episodes}: must be >= 1")
         if not 0 <= self.min_steps <= self.max_steps:

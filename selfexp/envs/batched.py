@@ -142,9 +142,10 @@ class BatchedMujocoEnv(EnvBase):
         )
 
     # ----------------------------------------------------------------- state
-    def _qpos_qvel(self) -> tuple[torch.Tensor, torch.Tensor]:
-        st = torch.from_numpy(self._state).to(device=self.device, dtype=torch.float32)
-        return st[:, self._qpos_slice], st[:, self._qvel_slice]
+    def _state_tensor(self) -> torch.Tensor:
+        """The float32 physics state (N, nstate) that the observation/reward maths reads, cast from `_state`."""
+        np.copyto(self._state32, self._state, casting="same_kind")
+        return self._state32_t if self.device.type == "cpu" else self._state32_t.to(self.device)
 
     def _body_state(
         self,
@@ -198,7 +199,8 @@ class BatchedMujocoEnv(EnvBase):
             self._prev_action[idx_t] = 0.0
             self._streak[idx_t] = 0
             self._steps[idx_t] = 0
-        qpos, qvel = self._qpos_qvel()
+        st = self._state_tensor()
+        qpos, qvel = st[:, self._qpos_slice], st[:, self._qvel_slice]
         pos_xy = qpos[:, 0:2]
         self._potential[idx_t] = S.potential(pos_xy[idx_t], self._target_xy, self.physics_dt)
         s = self._body_state(qpos, qvel, self._action, self._prev_action, self._potential, self._streak)
@@ -219,7 +221,7 @@ class BatchedMujocoEnv(EnvBase):
             device=self.device,
         )
 
-    def _check_action(self, action: torch.Tensor) -> None:
+    def _set_controls(self, action: torch.Tensor) -> None:
         """Check the action batch and write it, clipped to [-1, 1], into every substep's controls."""
         expected = (self.num_envs, self._nu)
         if tuple(action.shape) != expected:
@@ -260,16 +262,25 @@ class BatchedMujocoEnv(EnvBase):
             reward = torch.where(terminated, torch.full_like(reward, self.behavior.fall_reward), reward)
         else:
             terminated = torch.zeros_like(truncated)
-        obs = S.observation(s)
-        return obs, s.joint_pos, terms, reward, s.potential, streak, steps, terminated, truncated, action
+        return (
+            S.observation(s),
+            s.joint_pos,
+            terms,
+            reward,
+            s.potential,
+            streak,
+            steps,
+            terminated,
+            truncated,
+            action,
+        )
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
-        self._check_action(action)
+        self._set_controls(action)
         self._physics_step()
         np.copyto(self._state, self._out[:, -1])
-        np.copyto(self._state32, self._state, casting="same_kind")
-        state = self._state32_t if self.device.type == "cpu" else self._state32_t.to(self.device)
+        state = self._state_tensor()
         obs, joint_pos, terms, reward, potential, streak, steps, terminated, truncated, action = (
             self._compute_fn(
                 state,

@@ -177,7 +177,7 @@ def make_agent(
         action_spec=action_spec,
         delay_actor=False,
         delay_qvalue=True,
-        deactivate_vmap=not (sac.compile if sac.vmap_qnets is None else sac.vmap_qnets),
+        deactivate_vmap=not sac.qnets_through_vmap,
     )
     loss.make_value_estimator(gamma=sac.gamma)
     updater = SoftUpdate(loss, tau=sac.target_tau)
