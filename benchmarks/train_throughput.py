@@ -165,7 +165,8 @@ def update_rows(
             td = batch(b)
             variants = {"torchrl": SACConfig()}
             if compile_too:
-                variants["torchrl_compiled"] = SACConfig(compile=True)
+                variants["torchrl_compiled"] = SACConfig(compile=True, compile_backend="aot_eager")
+                variants["torchrl_inductor"] = SACConfig(compile=True, compile_backend="inductor")
             fns = {}
             for key, sac in variants.items():
                 agent = make_agent(net, sac, network_spec(net, OBS, ACT), spec, torch.device("cpu"))
@@ -181,9 +182,10 @@ def update_rows(
             }
             row.update({f"{k}_samples_per_s": v for k, v in rates.items()})
             rows.append(row)
-            best = max(rates["torchrl"], rates.get("torchrl_compiled", 0.0))
-            print(f"  thr {threads} width {width:>3} batch {b:>4}: torchrl {rates['torchrl']:>8,.0f}"
-                  + (f"  compiled {rates['torchrl_compiled']:>8,.0f}" if compile_too else "")
+            best = max(v for k, v in rates.items() if k.startswith("torchrl"))
+            print(f"  thr {threads} width {width:>3} batch {b:>4}: eager {rates['torchrl']:>8,.0f}"
+                  + (f"  aot_eager {rates['torchrl_compiled']:>8,.0f}  inductor {rates['torchrl_inductor']:>8,.0f}"
+                     if compile_too else "")
                   + f"  plain {rates['plain']:>8,.0f}  plain/ours {rates['plain'] / best:.2f}",
                   flush=True)  # fmt: skip
     return rows
@@ -288,17 +290,19 @@ def main() -> None:
     for row in rows:
         gemm = result["gemm_flops_all_threads"] if row["threads"] == ncpu else result["gemm_flops_1_thread"]
         row["gemm_ceiling_samples_per_s"] = gemm / row["flops_per_sample"]
-        best = max(row["torchrl_samples_per_s"], row.get("torchrl_compiled_samples_per_s", 0.0))
+        best = max(v for k, v in row.items() if k.startswith("torchrl") and k.endswith("_samples_per_s"))
         row["ours_best_samples_per_s"] = best
+        row["ours_best_variant"] = next(k for k, v in row.items() if v == best).removesuffix("_samples_per_s")
         row["plain_over_ours"] = row["plain_samples_per_s"] / best
         row["fraction_of_ceiling"] = best / row["gemm_ceiling_samples_per_s"]
     result["updates"] = rows
     print(
-        f"\n{'thr':>3} {'width':>5} {'batch':>5} {'ours':>9} {'plain':>9} {'ceiling':>9} {'plain/ours':>10} {'%ceil':>6}"
+        f"\n{'thr':>3} {'width':>5} {'batch':>5} {'ours':>9} {'(variant)':>17} {'plain':>9} {'ceiling':>9} "
+        f"{'plain/ours':>10} {'%ceil':>6}"
     )
     for r in rows:
         print(f"{r['threads']:>3} {r['width']:>5} {r['batch']:>5} {r['ours_best_samples_per_s']:>9,.0f} "
-              f"{r['plain_samples_per_s']:>9,.0f} {r['gemm_ceiling_samples_per_s']:>9,.0f} {r['plain_over_ours']:>10.2f} "
+              f"{r['ours_best_variant']:>17} {r['plain_samples_per_s']:>9,.0f} {r['gemm_ceiling_samples_per_s']:>9,.0f} {r['plain_over_ours']:>10.2f} "
               f"{100 * r['fraction_of_ceiling']:>5.0f}%")  # fmt: skip
     result["fixed_cost"] = fixed_cost(ncpu, args)
     loops(args, result)

@@ -16,7 +16,7 @@ from selfexp.policy import ACTIVATIONS
 from selfexp.robots import TRAINABLE_ROBOTS
 
 CARRY_MODES = ("actor", "actor_critic")
-COMPILE_BACKENDS = ("aot_eager", "inductor")
+COMPILE_BACKENDS = ("auto", "inductor", "aot_eager")
 ON_FAIL = ("revert", "accept")
 
 
@@ -94,11 +94,13 @@ class SACConfig:
     grad_clip: float = 1.0
     # what a phase inherits from the previous one: `actor` (the paper) or `actor_critic` (the authors' code)
     carry: str = "actor"
-    # run the SAC loss and its backward through torch.compile (traced once per process, ~10 s)
+    # run the SAC loss and its backward through torch.compile (once per process: ~25 s with inductor, ~10 s with
+    # aot_eager; inductor's cache makes later processes' inductor compile ~10 s)
     compile: bool = False
-    # `aot_eager` traces away TorchRL's Python overhead and keeps PyTorch's own CPU kernels (fastest on CPU,
-    # benchmarks/train_throughput.py); `inductor` generates fused kernels (for GPUs)
-    compile_backend: str = "aot_eager"
+    # `inductor` generates fused C++ kernels (with selfexp's ReLU-backward decomposition: at or below plain
+    # PyTorch's time per update on CPU, benchmarks/train_throughput.py) and needs a C++ compiler; `aot_eager`
+    # traces away TorchRL's Python overhead and keeps PyTorch's own kernels; `auto`: inductor if g++/$CXX exists
+    compile_backend: str = "auto"
     # the two Q-nets through torch.vmap (batched matmuls) or one after the other (eager on CPU ~10 % faster:
     # no expanded input copies, bias fused into the matmul); null = vmap exactly when compiled
     vmap_qnets: bool | None = None

@@ -238,7 +238,10 @@ def test_two_job_sweep_through_the_joblib_launcher(tmp_path):
         ("network.widht=64", "Could not override 'network.widht'"),
         ("network.activation=gelu", "network.activation='gelu': choose one of relu, elu, tanh, leaky_relu"),
         ("curriculum=walk_jump", "Could not find 'curriculum/walk_jump'"),
-        ("sac.compile_backend=tensorrt", "sac.compile_backend='tensorrt': choose one of aot_eager, inductor"),
+        (
+            "sac.compile_backend=tensorrt",
+            "sac.compile_backend='tensorrt': choose one of auto, inductor, aot_eager",
+        ),
         ("sac.compile=true sac.vmap_qnets=false", "use sac.vmap_qnets=null"),
     ],
 )
@@ -288,19 +291,11 @@ def test_hexapod_trains_through_the_same_app(tmp_path):
     assert rundir.load_actor(ck.path, m).hidden_1.linear.weight.shape == (250, 250)
 
 
-def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
-    """The speed options (Q-nets through vmap or one after the other, torch.compile) change no number."""
+def _sac_batch(b: int = 64):
     from tensordict import TensorDict
-    from torchrl.data import Bounded
 
-    from selfexp.config import NetworkConfig, SACConfig
-    from selfexp.training.sac import make_agent, network_spec
-
-    net = NetworkConfig(width=32)
-    spec, action_spec = network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8))
     g = torch.Generator().manual_seed(0)
-    b = 64
-    batch = TensorDict(
+    return TensorDict(
         {
             "observation": torch.randn(b, 36, generator=g),
             "action": torch.rand(b, 8, generator=g) * 2 - 1,
@@ -312,11 +307,23 @@ def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
         },
         batch_size=[b],
     )
+
+
+def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
+    """The speed options (Q-nets through vmap or one after the other, torch.compile) change no number."""
+    from torchrl.data import Bounded
+
+    from selfexp.config import NetworkConfig, SACConfig
+    from selfexp.training.sac import make_agent, network_spec
+
+    net = NetworkConfig(width=32)
+    spec, action_spec = network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8))
+    batch = _sac_batch()
     losses = {}
     for name, sac in {
         "vmap": SACConfig(vmap_qnets=True),
         "sequential": SACConfig(vmap_qnets=False),
-        "compiled": SACConfig(compile=True),
+        "compiled": SACConfig(compile=True, compile_backend="aot_eager"),
     }.items():
         torch.manual_seed(1)  # the same initial weights in every variant
         agent = make_agent(net, sac, spec, action_spec, torch.device("cpu"))
@@ -329,7 +336,79 @@ def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
     with torch._dynamo.config.patch(error_on_recompile=True):
         for _ in range(3):
             agent.update(batch.clone())
-        make_agent(net, SACConfig(compile=True), spec, action_spec, torch.device("cpu")).update(batch.clone())
+        make_agent(net, SACConfig(compile=True, compile_backend="aot_eager"), spec, action_spec,
+                   torch.device("cpu")).update(batch.clone())  # fmt: skip
+
+
+def test_relu_backward_decomposition_matches_pytorch():
+    """The mask-free ReLU backward used under inductor gives PyTorch's gradients, zeros and ties included."""
+    from selfexp.training.compile import threshold_backward_without_masks
+
+    g = torch.Generator().manual_seed(0)
+    grad = torch.randn(64, 33, generator=g)
+    pre = torch.randn(64, 33, generator=g)
+    pre[::3] = 0.0  # exact zeros: ReLU passes no gradient there
+    out = torch.relu(pre)
+    for x, threshold in ((out, 0), (out, 0.0), (pre, 0.5), (pre, -0.25)):
+        torch.testing.assert_close(
+            threshold_backward_without_masks(grad, x, threshold),
+            torch.ops.aten.threshold_backward(grad, x, threshold),
+            rtol=0,
+            atol=0,
+        )
+
+
+def test_sac_update_compiled_with_inductor_matches_eager():
+    """sac.compile_backend=inductor (with selfexp's ReLU-backward decomposition) computes the same losses and
+    takes the same optimiser step as eager PyTorch, and is traced once."""
+    import torch._inductor.config as inductor_config
+    from torchrl.data import Bounded
+
+    from selfexp.config import NetworkConfig, SACConfig
+    from selfexp.training.compile import _cxx_compiler
+    from selfexp.training.sac import make_agent, network_spec
+
+    if _cxx_compiler() is None:
+        pytest.skip("inductor needs a C++ compiler")
+    net = NetworkConfig(width=32)
+    spec, action_spec = network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8))
+    batch = _sac_batch()
+    results = {}
+    # fallback_random: inductor draws the actor's noise with PyTorch's generator, so both variants sample alike
+    with inductor_config.patch(fallback_random=True):
+        for name, sac in {"eager": SACConfig(vmap_qnets=True), "inductor": SACConfig(compile=True,
+                          compile_backend="inductor")}.items():  # fmt: skip
+            torch.manual_seed(1)
+            agent = make_agent(net, sac, spec, action_spec, torch.device("cpu"))
+            torch.manual_seed(2)
+            out = agent.update(batch.clone())
+            # the gradients the update stepped with (after clipping), of actor, Q-nets and temperature
+            grads = torch.cat([p.grad.flatten() for p in agent.loss.parameters() if p.grad is not None])
+            results[name] = (torch.stack([out["loss_qvalue"], out["loss_actor"], out["loss_alpha"]]), grads)
+    torch.testing.assert_close(results["inductor"][0], results["eager"][0], rtol=1e-4, atol=1e-5)
+    assert results["inductor"][1].numel() == results["eager"][1].numel() > 0
+    torch.testing.assert_close(results["inductor"][1], results["eager"][1], rtol=1e-3, atol=1e-6)
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for _ in range(2):
+            agent.update(batch.clone())
+        make_agent(net, SACConfig(compile=True, compile_backend="inductor"), spec, action_spec,
+                   torch.device("cpu")).update(batch.clone())  # fmt: skip
+
+
+def test_inductor_without_a_cxx_compiler_says_so_and_auto_falls_back(tmp_path):
+    """No C++ compiler: sac.compile_backend=inductor stops at start-up with a one-line message, and the default
+    `auto` compiles with aot_eager instead."""
+    missing = str(tmp_path / "no-such-c++")
+    proc = run_app("launch/train.py", "profile=smoke", "logger=none", "sac.compile=true",
+                   "sac.compile_backend=inductor", f"runs_root={tmp_path}", cwd=tmp_path, check=False,
+                   CXX=missing)  # fmt: skip
+    err = proc.stderr + proc.stdout
+    assert proc.returncode != 0
+    assert "sac.compile_backend=inductor needs a C++ compiler" in err and "Traceback" not in err
+    assert not list(tmp_path.rglob("manifest.json"))
+    proc = run_app("launch/train.py", "profile=smoke", "profile.cycles=1", "logger=none", "sac.compile=true",
+                   f"runs_root={tmp_path}", cwd=tmp_path, CXX=missing)  # fmt: skip
+    assert "SAC loss compiled with aot_eager" in proc.stdout + proc.stderr
 
 
 def test_random_policy_baseline_depends_on_the_run_seed_only(tmp_path):

@@ -16,7 +16,8 @@ profile:
   reference_steps: 250
   threads: 0
   log_every: 4096
-# the SAC loss traced once per process with aot_eager: ~10 s, then ~1.5 ms less per update at batch 256
+# the SAC loss compiled once per process (inductor where a C++ compiler exists: ~25 s, ~10 s from its
+# cache; else aot_eager), then ~1.3x the env-steps/s of eager at these settings
 sac:
   compile: true
 plateau:

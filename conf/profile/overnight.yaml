@@ -1,6 +1,6 @@
 # @package _global_
 # Fig. 4 across cycles on this 2-core CPU: 10 cycles (30 phases) of 1000-step episodes, sized for < 8 hours
-# (estimate: 30 phases x 57,600 updates at ~110 updates/s = ~4.4 h, leaving room for retries)
+# (estimate: 30 phases x 57,600 updates at ~150 updates/s = ~3.2 h, leaving room for retries)
 profile:
   name: overnight
   cycles: 10
@@ -14,7 +14,8 @@ profile:
   reference_steps: 1000
   threads: 0
   log_every: 16384
-# the SAC loss traced once per process with aot_eager: ~10 s, then ~1.5 ms less per update at batch 256
+# the SAC loss compiled once per process (inductor where a C++ compiler exists: ~25 s, ~10 s from its
+# cache; else aot_eager), then ~1.3x the env-steps/s of eager at these settings
 sac:
   compile: true
 plateau:

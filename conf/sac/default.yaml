@@ -10,10 +10,11 @@ target_tau: 0.003
 grad_clip: 1.0
 # actor (the paper) or actor_critic (what the authors' code carried between phases)
 carry: actor
-# torch.compile the SAC loss and its backward (traced once per process, ~10 s)
+# torch.compile the SAC loss and its backward (once per process: ~25 s with inductor, ~10 s with aot_eager)
 compile: false
-# aot_eager (fastest on CPU: no TorchRL Python overhead, PyTorch's own kernels) or inductor (GPUs)
-compile_backend: aot_eager
+# inductor (fused C++ kernels, fastest on CPU; needs a C++ compiler), aot_eager (PyTorch's own kernels, no
+# TorchRL Python overhead), or auto: inductor where g++ or $CXX exists, else aot_eager
+compile_backend: auto
 # the two Q-nets through torch.vmap (true) or one after the other (false, faster eager on CPU);
 # null: vmap exactly when compiled (the sequential path cannot be compiled without retracing)
 vmap_qnets: null

@@ -46,6 +46,12 @@ def train(cfg: DictConfig) -> dict:
             file=sys.stderr,
         )
         raise SystemExit(130) from None
+    except RuntimeError as exc:
+        from selfexp.training.compile import CompilerMissing
+
+        if isinstance(exc, CompilerMissing):
+            raise SystemExit(f"selfexp: {exc}") from None
+        raise
     except ValueError as exc:
         from selfexp.rundir import RunDirError
         from selfexp.training.runner import RunConfigMismatch

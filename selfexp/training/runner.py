@@ -21,6 +21,7 @@ from selfexp.envs import BatchedMujocoEnv, deterministic_rollout, make_env
 from selfexp.io import load_tensors
 from selfexp.policy import PolicyNet
 from selfexp.robots import observation_layout
+from selfexp.training.compile import resolve_backend
 from selfexp.training.plateau import PlateauDetector, PlateauStats
 from selfexp.training.sac import NonFiniteLoss, SACAgent, make_agent, make_replay_buffer, network_spec
 
@@ -159,6 +160,8 @@ class CurriculumRunner:
     # --------------------------------------------------------------------------------- run
     def run(self) -> dict:
         """Train every remaining phase; returns the manifest. A finished run does nothing and says so."""
+        # an explicit inductor without a C++ compiler fails here, before the run directory is written
+        backend = resolve_backend(self.cfg.sac.compile_backend) if self.cfg.sac.compile else None
         self.run_dir.mkdir(parents=True, exist_ok=True)
         manifest = self._load_or_create_manifest()
         if manifest["status"] == "finished" and manifest["next_phase"] >= self.total_phases:
@@ -175,6 +178,8 @@ class CurriculumRunner:
                 f"selfexp: training {self.cfg.robot.name} through {self.cfg.curriculum.name} "
                 f"({self.total_phases} phases, profile {self.cfg.profile.name}, seed {self.cfg.seed}) into {self.run_dir}"
             )
+        if backend is not None:
+            self.echo(f"selfexp: SAC loss compiled with {backend} at the first update (once per process)")
         threads = self.cfg.profile.threads
         if threads > 0:
             torch.set_num_threads(threads)

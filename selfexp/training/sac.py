@@ -17,6 +17,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 
 from selfexp.config import NetworkConfig, SACConfig
 from selfexp.policy import ACTIVATIONS, NetworkSpec, PolicyNet
+from selfexp.training.compile import compile_loss
 
 
 class NonFiniteLoss(RuntimeError):
@@ -193,8 +194,7 @@ def make_agent(
         optim_critic=torch.optim.Adam(critic_params, lr=sac.critic_lr, fused=fused),
         optim_alpha=torch.optim.Adam([loss.log_alpha], lr=sac.alpha_lr, fused=fused),
         grad_clip=sac.grad_clip,
-        # dynamic=False: one batch size per run, so specialise instead of tracing symbolic shapes
-        loss_fn=torch.compile(loss, backend=sac.compile_backend, dynamic=False) if sac.compile else None,
+        loss_fn=compile_loss(loss, sac.compile_backend) if sac.compile else None,
     )
 
 

@@ -1,0 +1,85 @@
+"""torch.compile of TorchRL's SAC loss (forward and backward) on the backends `sac.compile_backend` names.
+
+`inductor` is PyTorch's inductor with one change of ours, found by profiling the SAC update on a 2-core
+AVX-512 Xeon (benchmarks/train_throughput.py): inductor lowers ReLU's backward, `threshold_backward`, to a
+comparison whose boolean mask its partitioner saves from the forward pass, and its vectorised CPU code
+stores and reloads such masks about 10x slower than the float maths around them (2 ms per mask of
+2 x 1024 x 150 elements here, against 0.15 ms in eager PyTorch). We decompose the backward as
+`grad * max(sign(out), 0)` instead, which is exact for a threshold of 0 (ReLU's output is never negative)
+and leaves only float tensors to save; with it the compiled update runs at or below plain PyTorch's time at
+every benchmarked shape, where stock inductor ran up to 1.8x slower.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import torch
+
+aten = torch.ops.aten
+
+
+class CompilerMissing(RuntimeError):
+    """sac.compile_backend=inductor on a machine without a C++ compiler."""
+
+
+def threshold_backward_without_masks(grad: torch.Tensor, out: torch.Tensor, threshold) -> torch.Tensor:
+    """`aten.threshold_backward` (gradient where `out > threshold`, else 0) without a boolean intermediate
+    for threshold 0; other thresholds keep PyTorch's own formula."""
+    if isinstance(threshold, (int, float)) and threshold == 0:
+        return grad * torch.sign(out).clamp_min(0)
+    return torch.where(out <= threshold, torch.zeros_like(grad), grad)
+
+
+def _cxx_compiler() -> str | None:
+    """The C++ compiler inductor would use (its own search: $CXX, then g++), or None."""
+    from torch._inductor.cpp_builder import get_cpp_compiler
+
+    try:
+        return get_cpp_compiler()
+    except Exception:  # inductor raises InvalidCxxCompiler; a broken toolchain may raise others
+        return None
+
+
+@functools.cache
+def _inductor_decompositions() -> dict:
+    from torch._inductor.decomposition import select_decomp_table
+
+    return {**select_decomp_table(), aten.threshold_backward.default: threshold_backward_without_masks}
+
+
+def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
+    """torch.compile backend: inductor with `threshold_backward_without_masks`.
+
+    AOTAutograd's cache is off for this compile, because its key does not include the decomposition table
+    and an entry from stock inductor could be reused; inductor's FX-graph cache stays on (its key is the
+    decomposed graph), so a second process compiles in about a third of the time."""
+    from torch._inductor.compile_fx import compile_fx
+
+    with torch._functorch.config.patch(enable_autograd_cache=False):
+        return compile_fx(gm, example_inputs, decompositions=_inductor_decompositions())
+
+
+def resolve_backend(backend: str) -> str:
+    """`auto` is inductor where a C++ compiler is installed and aot_eager elsewhere; other names stay.
+    Raises CompilerMissing for an explicit inductor without a compiler."""
+    if backend == "auto":
+        return "inductor" if _cxx_compiler() is not None else "aot_eager"
+    if backend == "inductor" and _cxx_compiler() is None:
+        raise CompilerMissing(
+            "sac.compile_backend=inductor needs a C++ compiler (g++ on PATH, or set CXX); "
+            "install one or use sac.compile_backend=aot_eager"
+        )
+    return backend
+
+
+def compile_loss(loss: torch.nn.Module, backend: str):
+    """The loss module through torch.compile on `backend` ("auto", "aot_eager" or "inductor").
+
+    dynamic=False: one batch size per run, so shapes are specialised instead of traced symbolically."""
+    backend = resolve_backend(backend)
+    if backend == "inductor":
+        return torch.compile(loss, backend=inductor_backend, dynamic=False)
+    if backend == "aot_eager":
+        return torch.compile(loss, backend="aot_eager", dynamic=False)
+    raise ValueError(f"unknown sac.compile_backend {backend!r}; choose one of auto, aot_eager, inductor")
