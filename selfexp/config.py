@@ -97,7 +97,7 @@ class SACConfig:
     # run the SAC loss and its backward through torch.compile (once per process: ~25 s with inductor, ~10 s with
     # aot_eager; inductor's cache makes later processes' inductor compile ~10 s)
     compile: bool = False
-    # `inductor` generates fused C++ kernels (with selfexp's ReLU-backward decomposition: at or below plain
+    # `inductor` generates fused C++ kernels (with selfexp's mask-free ReLU backwards: at or below plain
     # PyTorch's time per update on CPU, benchmarks/train_throughput.py) and needs a C++ compiler; `aot_eager`
     # traces away TorchRL's Python overhead and keeps PyTorch's own kernels; `auto`: inductor if g++/$CXX exists
     compile_backend: str = "auto"

@@ -340,9 +340,10 @@ def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
                    torch.device("cpu")).update(batch.clone())  # fmt: skip
 
 
-def test_relu_backward_decomposition_matches_pytorch():
-    """The mask-free ReLU backward used under inductor gives PyTorch's gradients, zeros and ties included."""
-    from selfexp.training.compile import threshold_backward_without_masks
+def test_relu_backward_decompositions_match_pytorch():
+    """The mask-free ReLU and leaky-ReLU backwards used under inductor give PyTorch's gradients bit for bit,
+    zeros included."""
+    from selfexp.training.compile import leaky_relu_backward_without_masks, threshold_backward_without_masks
 
     g = torch.Generator().manual_seed(0)
     grad = torch.randn(64, 33, generator=g)
@@ -356,11 +357,22 @@ def test_relu_backward_decomposition_matches_pytorch():
             rtol=0,
             atol=0,
         )
+    for slope in (0.01, 0.2, 0.0, 1.0, 1.5, -0.1):
+        # PyTorch refuses the output-based form for a negative slope
+        out_based = [(torch.nn.functional.leaky_relu(pre, slope), True)] if slope >= 0 else []
+        for x, is_result in [(pre, False), *out_based]:
+            torch.testing.assert_close(
+                leaky_relu_backward_without_masks(grad, x, slope, is_result),
+                torch.ops.aten.leaky_relu_backward(grad, x, slope, is_result),
+                rtol=0,
+                atol=0,
+            )
 
 
-def test_sac_update_compiled_with_inductor_matches_eager():
-    """sac.compile_backend=inductor (with selfexp's ReLU-backward decomposition) computes the same losses and
-    takes the same optimiser step as eager PyTorch, and is traced once."""
+@pytest.mark.parametrize("activation", ["relu", "leaky_relu"])
+def test_sac_update_compiled_with_inductor_matches_eager(activation):
+    """sac.compile_backend=inductor (with selfexp's mask-free activation backwards) computes the same losses
+    and gradients as eager PyTorch, and is traced once."""
     import torch._inductor.config as inductor_config
     from torchrl.data import Bounded
 
@@ -370,7 +382,7 @@ def test_sac_update_compiled_with_inductor_matches_eager():
 
     if _cxx_compiler() is None:
         pytest.skip("inductor needs a C++ compiler")
-    net = NetworkConfig(width=32)
+    net = NetworkConfig(width=32, activation=activation)
     spec, action_spec = network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8))
     batch = _sac_batch()
     results = {}

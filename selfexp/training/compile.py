@@ -6,7 +6,7 @@ comparison whose boolean mask its partitioner saves from the forward pass, and i
 stores and reloads such masks about 10x slower than the float maths around them (2 ms per mask of
 2 x 1024 x 150 elements here, against 0.15 ms in eager PyTorch). We decompose the backward as
 `grad * max(sign(out), 0)` instead, which is exact for a threshold of 0 (ReLU's output is never negative)
-and leaves only float tensors to save; with it the compiled update runs at or below plain PyTorch's time at
+and leaves only float tensors to save (and leaky ReLU's alike); with it the compiled update runs at or below plain PyTorch's time at
 every benchmarked shape, where stock inductor ran up to 1.8x slower.
 """
 
@@ -41,11 +41,26 @@ def _cxx_compiler() -> str | None:
         return None
 
 
+def leaky_relu_backward_without_masks(
+    grad: torch.Tensor, x: torch.Tensor, negative_slope, self_is_result: bool
+) -> torch.Tensor:
+    """`aten.leaky_relu_backward` (gradient where `x > 0`, slope times it elsewhere) without a boolean
+    intermediate: `clamp(sign(x), slope, 1)` is exactly 1 or the slope for 0 <= slope <= 1 (the input's sign
+    is the output's sign then, so `self_is_result` changes nothing); other slopes keep PyTorch's formula."""
+    if isinstance(negative_slope, (int, float)) and 0 <= negative_slope <= 1:
+        return grad * torch.sign(x).clamp(negative_slope, 1)
+    return torch.where(x > 0, grad, grad * negative_slope)
+
+
 @functools.cache
 def _inductor_decompositions() -> dict:
     from torch._inductor.decomposition import select_decomp_table
 
-    return {**select_decomp_table(), aten.threshold_backward.default: threshold_backward_without_masks}
+    return {
+        **select_decomp_table(),
+        aten.threshold_backward.default: threshold_backward_without_masks,
+        aten.leaky_relu_backward.default: leaky_relu_backward_without_masks,
+    }
 
 
 def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
