@@ -6,8 +6,8 @@ comparison whose boolean mask its partitioner saves from the forward pass, and i
 stores and reloads such masks about 10x slower than the float maths around them (2 ms per mask of
 2 x 1024 x 150 elements here, against 0.15 ms in eager PyTorch). We decompose the backward as
 `grad * max(sign(out), 0)` instead, which is exact for a threshold of 0 (ReLU's output is never negative)
-and leaves only float tensors to save (and leaky ReLU's alike); with it the compiled update runs at or below plain PyTorch's time at
-every benchmarked shape, where stock inductor ran up to 1.8x slower.
+and leaves only float tensors to save, and leaky ReLU's backward alike. With them the compiled update runs
+at or below plain PyTorch's time at every benchmarked shape, where stock inductor ran up to 1.8x slower.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ def threshold_backward_without_masks(grad: torch.Tensor, out: torch.Tensor, thre
     return torch.where(out <= threshold, torch.zeros_like(grad), grad)
 
 
+@functools.cache
 def _cxx_compiler() -> str | None:
     """The C++ compiler inductor would use (its own search: $CXX, then g++), or None."""
     from torch._inductor.cpp_builder import get_cpp_compiler
@@ -64,7 +65,7 @@ def _inductor_decompositions() -> dict:
 
 
 def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
-    """torch.compile backend: inductor with `threshold_backward_without_masks`.
+    """torch.compile backend: inductor with the mask-free ReLU and leaky-ReLU backwards above.
 
     AOTAutograd's cache is off for this compile, because its key does not include the decomposition table
     and an entry from stock inductor could be reused; inductor's FX-graph cache stays on (its key is the
