@@ -181,8 +181,11 @@ def update_rows(
                 "flops_per_sample": flops_per_sample(width),
             }
             row.update({f"{k}_samples_per_s": v for k, v in rates.items()})
+            ours = {k: v for k, v in rates.items() if k.startswith("torchrl")}
+            best_key = max(ours, key=ours.__getitem__)
+            best = ours[best_key]
+            row["ours_best_variant"], row["ours_best_samples_per_s"] = best_key, best
             rows.append(row)
-            best = max(v for k, v in rates.items() if k.startswith("torchrl"))
             print(f"  thr {threads} width {width:>3} batch {b:>4}: eager {rates['torchrl']:>8,.0f}"
                   + (f"  aot_eager {rates['torchrl_compiled']:>8,.0f}  inductor {rates['torchrl_inductor']:>8,.0f}"
                      if compile_too else "")
@@ -290,9 +293,7 @@ def main() -> None:
     for row in rows:
         gemm = result["gemm_flops_all_threads"] if row["threads"] == ncpu else result["gemm_flops_1_thread"]
         row["gemm_ceiling_samples_per_s"] = gemm / row["flops_per_sample"]
-        best = max(v for k, v in row.items() if k.startswith("torchrl") and k.endswith("_samples_per_s"))
-        row["ours_best_samples_per_s"] = best
-        row["ours_best_variant"] = next(k for k, v in row.items() if v == best).removesuffix("_samples_per_s")
+        best = row["ours_best_samples_per_s"]
         row["plain_over_ours"] = row["plain_samples_per_s"] / best
         row["fraction_of_ceiling"] = best / row["gemm_ceiling_samples_per_s"]
     result["updates"] = rows
@@ -315,7 +316,11 @@ def fixed_cost(threads: int, args) -> dict[str, float]:
     row = update_rows(threads, args.seconds, args.repeats, not args.no_compile, widths=(150,), batches=(8,))[
         0
     ]
-    ms = {k.removesuffix("_samples_per_s"): 8e3 / v for k, v in row.items() if k.endswith("_samples_per_s")}
+    ms = {
+        k.removesuffix("_samples_per_s"): 8e3 / v
+        for k, v in row.items()
+        if k.endswith("_samples_per_s") and not k.startswith("ours_best")
+    }
     print("  " + "  ".join(f"{k} {v:.2f} ms" for k, v in ms.items()))
     return {"threads": threads, "width": 150, "batch": 8, "ms_per_update": ms}
 

@@ -27,7 +27,9 @@ def train(cfg: DictConfig) -> dict:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
-    from selfexp.training.runner import CurriculumRunner
+    from selfexp.rundir import RunDirError
+    from selfexp.training.compile import CompilerMissing
+    from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     tc = to_train_config(cfg)
@@ -46,16 +48,6 @@ def train(cfg: DictConfig) -> dict:
             file=sys.stderr,
         )
         raise SystemExit(130) from None
-    except RuntimeError as exc:
-        from selfexp.training.compile import CompilerMissing
-
-        if isinstance(exc, CompilerMissing):
-            raise SystemExit(f"selfexp: {exc}") from None
-        raise
-    except ValueError as exc:
-        from selfexp.rundir import RunDirError
-        from selfexp.training.runner import RunConfigMismatch
-
-        if isinstance(exc, (RunDirError, RunConfigMismatch)):
-            raise SystemExit(f"selfexp: {exc}") from None
-        raise
+    except (RunDirError, RunConfigMismatch, CompilerMissing) as exc:
+        # problems the user can fix (a run directory of another run, no C++ compiler): one line, no traceback
+        raise SystemExit(f"selfexp: {exc}") from None

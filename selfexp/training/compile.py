@@ -90,12 +90,8 @@ def resolve_backend(backend: str) -> str:
 
 
 def compile_loss(loss: torch.nn.Module, backend: str):
-    """The loss module through torch.compile on `backend` ("auto", "aot_eager" or "inductor").
+    """The loss module through torch.compile on `backend` (a `sac.compile_backend` value, checked by SACConfig).
 
     dynamic=False: one batch size per run, so shapes are specialised instead of traced symbolically."""
     backend = resolve_backend(backend)
-    if backend == "inductor":
-        return torch.compile(loss, backend=inductor_backend, dynamic=False)
-    if backend == "aot_eager":
-        return torch.compile(loss, backend="aot_eager", dynamic=False)
-    raise ValueError(f"unknown sac.compile_backend {backend!r}; choose one of auto, aot_eager, inductor")
+    return torch.compile(loss, backend=inductor_backend if backend == "inductor" else backend, dynamic=False)
