@@ -190,7 +190,7 @@ class ProfileConfig:
     threads: int = 0
     # log training metrics every this many env steps
     log_every: int = 5_000
-    # fuse the environment's observation/reward maths with torch.compile
+    # fuse the environment's observation/reward maths with inductor (EnvConfig.compile)
     compile_env: bool = False
 
     def __post_init__(self) -> None:

@@ -179,13 +179,13 @@ def test_fall_termination_is_an_option():
         state = torch.from_numpy(env._state).float()
         state[0, 1 + 2] = 0.2  # world 0's torso below the quadruped's 0.31 m fall height
         a = torch.zeros(2, 8)
-        *_, reward, _pot, _streak, _steps, terminated, truncated, _action = env._compute(
-            state, a, a, env._potential, env._streak, env._steps
+        *_, reward, _count, done, terminated, truncated = env._compute(
+            state, a, a.clone(), env._potential.clone(), env._streak.clone(), env._steps.clone()
         )
-        assert terminated.tolist() == ([True, False] if flag else [False, False])
-        assert not truncated.any()
+        assert terminated.squeeze(-1).tolist() == ([True, False] if flag else [False, False])
+        assert not truncated.any() and torch.equal(done, terminated)
         if flag:
-            assert reward[0] == -2.0 and reward[1] != -2.0
+            assert reward[0, 0] == -2.0 and reward[1, 0] != -2.0
 
 
 def test_observation_layout_matches_the_authors_ant():
@@ -220,18 +220,32 @@ def test_bad_inputs_give_one_line_errors_naming_the_problem():
 
 
 def test_compiled_observations_and_rewards_match_eager():
+    """The compiled step gives the eager step's outputs and carried state, through automatic resets too."""
     pytest.importorskip("torch._inductor")
-    kw = dict(num_envs=4, seed=5, max_episode_steps=50)
+    kw = dict(num_envs=4, seed=5, max_episode_steps=20)
     eager, comp = make_env("quadruped", "wiggle", **kw), make_env("quadruped", "wiggle", compile=True, **kw)
-    torch.manual_seed(0)
-    a = torch.rand(4, 8) * 2 - 1
+    g = torch.Generator().manual_seed(0)
     t1, t2 = eager.reset(), comp.reset()
-    for _ in range(3):
-        t1["action"], t2["action"] = a, a
-        o1, o2 = eager.step(t1)["next"], comp.step(t2)["next"]
-        torch.testing.assert_close(o1["observation"], o2["observation"], rtol=1e-5, atol=1e-5)
-        torch.testing.assert_close(o1["reward"], o2["reward"], rtol=1e-5, atol=1e-5)
-        t1, t2 = o1, o2
+    for i in range(45):
+        a = torch.rand(4, 8, generator=g) * 2 - 1
+        t1["action"], t2["action"] = a, a.clone()
+        o1, t1 = eager.step_and_maybe_reset(t1)
+        o2, t2 = comp.step_and_maybe_reset(t2)
+        o1, o2 = o1["next"], o2["next"]
+        for key in (
+            "observation",
+            "reward",
+            "joint_pos",
+            *(("reward_terms", k) for k in o1["reward_terms"].keys()),
+        ):
+            torch.testing.assert_close(o1[key], o2[key], rtol=1e-5, atol=1e-5, msg=f"{key} at step {i}")
+        for key in ("step_count", "done", "terminated", "truncated"):
+            assert torch.equal(o1[key], o2[key]), f"{key} at step {i}"
+        torch.testing.assert_close(t1["observation"], t2["observation"], rtol=1e-5, atol=1e-5)
+    # the carried state that the compiled kernel updates in place
+    for name in ("_action", "_prev_action", "_potential", "_streak", "_steps"):
+        torch.testing.assert_close(getattr(eager, name), getattr(comp, name), rtol=1e-5, atol=1e-4, msg=name)
+    assert eager._steps.max() < 20 and eager._steps.min() > 0  # two resets happened
 
 
 def test_physics_state_is_float64_and_observations_float32():

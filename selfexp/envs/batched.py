@@ -46,7 +46,8 @@ class EnvConfig:
     device: str = "cpu"
     # another MJCF file for the robot (same joints and actuators as its constants module)
     xml_path: str | None = None
-    # fuse observation and reward maths with torch.compile (~25 s once per process; ~5x less overhead)
+    # fuse observation and reward maths with inductor (~16 s for the first env in a process from an empty
+    # inductor cache, ~5 s from a warm one, 1-2 s for each further env; ~5x less overhead than eager)
     compile: bool = False
 
     def __post_init__(self) -> None:
@@ -116,7 +117,7 @@ class BatchedMujocoEnv(EnvBase):
         self._rng = np.random.default_rng(seed)
         self._make_specs()
         self._term_names = tuple(behavior.weights)
-        self._compute_fn = torch.compile(self._compute, dynamic=False) if cfg.compile else self._compute
+        self._compute_fn = self._compiled_compute() if cfg.compile else self._compute
         self.set_seed(seed)
 
     # ----------------------------------------------------------------- specs
@@ -242,77 +243,108 @@ class BatchedMujocoEnv(EnvBase):
         self,
         state: torch.Tensor,
         action: torch.Tensor,
-        prev_action: torch.Tensor,
-        prev_potential: torch.Tensor,
-        streak: torch.Tensor,
-        steps: torch.Tensor,
+        action_buf: torch.Tensor,
+        potential_buf: torch.Tensor,
+        streak_buf: torch.Tensor,
+        steps_buf: torch.Tensor,
     ) -> tuple[torch.Tensor, ...]:
-        """Observation, rewards and flags from the physics state after a step (pure torch, compilable)."""
+        """Observation, rewards and flags from the physics state after a step (pure torch, compilable).
+
+        The carried per-world state (last action, walk potential, wiggle streak, step count) is updated in place
+        here, so that a compiled version does it inside its one fused kernel. Outputs come shaped as the step's
+        TensorDict holds them: (N, 1) rewards and flags, and the reward terms as (T, N, 1)."""
         action = action.clamp(-1.0, 1.0)
         qpos = state[:, self._qpos_slice]
         qvel = state[:, self._qvel_slice]
-        streak = R.update_streak(streak, qvel[:, 3:6], self._params)
-        s = self._body_state(qpos, qvel, action, prev_action, prev_potential, streak)
+        streak = R.update_streak(streak_buf, qvel[:, 3:6], self._params)
+        s = self._body_state(qpos, qvel, action, action_buf, potential_buf, streak)
         terms = torch.stack(tuple(R.reward_terms(s, self.behavior).values()), dim=-1)
         reward = terms.sum(-1)
-        steps = steps + 1
+        steps = steps_buf + 1
         truncated = steps >= self.cfg.max_episode_steps
         if self.cfg.terminate_on_fall:
             terminated = s.fallen
             reward = torch.where(terminated, torch.full_like(reward, self.behavior.fall_reward), reward)
         else:
             terminated = torch.zeros_like(truncated)
+        obs = S.observation(s)
+        action_buf.copy_(action)
+        potential_buf.copy_(s.potential)
+        streak_buf.copy_(streak)
+        steps_buf.copy_(steps)
         return (
-            S.observation(s),
+            obs,
             s.joint_pos,
-            terms,
-            reward,
-            s.potential,
-            streak,
-            steps,
-            terminated,
-            truncated,
-            action,
+            terms.t()[..., None],
+            reward[:, None],
+            steps[:, None],
+            (terminated | truncated)[:, None],
+            terminated[:, None],
+            truncated[:, None],
         )
 
-    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = tensordict.get("action")
-        self._set_controls(action)
-        self._physics_step()
-        np.copyto(self._state, self._out[:, -1])
-        state = self._state_tensor()
-        obs, joint_pos, terms, reward, potential, streak, steps, terminated, truncated, action = (
-            self._compute_fn(
-                state,
-                action.to(device=self.device, dtype=torch.float32),
+    def _compiled_compute(self):
+        """`_compute` traced once for this env's shapes and constants, and compiled by inductor.
+
+        Traced with make_fx and handed to inductor directly rather than through torch.compile: the call then
+        skips TorchDynamo's guards (about 40 us a step, a sixth of the env's own overhead at 64 worlds), and
+        no guard is needed, because the graph belongs to this env and its shapes never change."""
+        from torch._inductor import compile as inductor_compile
+        from torch.fx.experimental.proxy_tensor import make_fx
+
+        example = tuple(
+            t.clone()
+            for t in (
+                self._state_tensor(),
+                self._action,
                 self._action,
                 self._potential,
                 self._streak,
                 self._steps,
             )
         )
-        # in-place updates: EnvBase is an nn.Module, whose attribute assignment is slow
+        with torch.no_grad():
+            graph = make_fx(lambda *args: self._compute(*args))(*example)
+            return inductor_compile(graph, list(example))
+
+    def _step_proc_data(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        """TorchRL's post-step fix-ups (reshape the reward, fill missing done keys) have nothing to do here:
+        `_step` returns every key in its spec's shape. With `run_type_checks` on, TorchRL's checks run."""
+        if self.run_type_checks:
+            return super()._step_proc_data(next_tensordict)
+        return next_tensordict
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action")
+        self._set_controls(action)
+        self._physics_step()
+        np.copyto(self._state, self._out[:, -1])
+        # outside the compiled kernel: inductor, handed the traced graph, ordered this copy after the write to
+        # `_action` that it must precede
         self._prev_action.copy_(self._action)
-        self._action.copy_(action)
-        self._potential.copy_(potential)
-        self._streak.copy_(streak)
-        self._steps.copy_(steps)
-        n = self.num_envs
+        obs, joint_pos, terms, reward, step_count, done, terminated, truncated = self._compute_fn(
+            self._state_tensor(),
+            action.to(device=self.device, dtype=torch.float32),
+            self._action,
+            self._potential,
+            self._streak,
+            self._steps,
+        )
         terms_td = TensorDict._new_unsafe(
-            {k: terms[:, i : i + 1] for i, k in enumerate(self._term_names)}, batch_size=self.batch_size
+            dict(zip(self._term_names, terms.unbind(0), strict=True)), batch_size=self.batch_size
         )
         return TensorDict._new_unsafe(
             {
                 "observation": obs,
                 "joint_pos": joint_pos,
-                "step_count": steps[:, None],
+                "step_count": step_count,
                 "reward_terms": terms_td,
-                "reward": reward[:, None],
-                "done": (terminated | truncated)[:, None],
-                "terminated": terminated[:, None],
-                "truncated": truncated[:, None],
+                "reward": reward,
+                "done": done,
+                "terminated": terminated,
+                "truncated": truncated,
             },
-            batch_size=torch.Size([n]),
+            batch_size=self.batch_size,
             device=self.device,
         )
 
