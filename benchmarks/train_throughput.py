@@ -271,6 +271,11 @@ def main() -> None:
     )
     ap.add_argument("--loops-only", action="store_true", help="skip the update table, measure the loops")
     ap.add_argument("--fixed-only", action="store_true", help="only the fixed cost per update (batch 8)")
+    ap.add_argument(
+        "--breakdown-only",
+        action="store_true",
+        help="only the matmul share of our update (needs the GEMM rate)",
+    )
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = ap.parse_args()
@@ -280,6 +285,10 @@ def main() -> None:
         return loops(args, result)
     if args.fixed_only:
         result["fixed_cost"] = fixed_cost(ncpu, args)
+        return write(args.out, result, merge=True)
+    if args.breakdown_only:
+        result["gemm_flops_all_threads"] = gemm_rate(ncpu)
+        result["matmul_breakdown"] = breakdown(ncpu, args.seconds, result["gemm_flops_all_threads"])
         return write(args.out, result, merge=True)
     print("GEMM rate (1024^3 float32):")
     result["gemm_flops_1_thread"] = gemm_rate(1)
@@ -305,8 +314,60 @@ def main() -> None:
         print(f"{r['threads']:>3} {r['width']:>5} {r['batch']:>5} {r['ours_best_samples_per_s']:>9,.0f} "
               f"{r['ours_best_variant']:>17} {r['plain_samples_per_s']:>9,.0f} {r['gemm_ceiling_samples_per_s']:>9,.0f} {r['plain_over_ours']:>10.2f} "
               f"{100 * r['fraction_of_ceiling']:>5.0f}%")  # fmt: skip
+    print(f"\nwhere our update's time goes ({ncpu} threads, inductor):")
+    result["matmul_breakdown"] = breakdown(ncpu, args.seconds, result["gemm_flops_all_threads"])
     result["fixed_cost"] = fixed_cost(ncpu, args)
     loops(args, result)
+
+
+MATMUL_OPS = ("aten::mm", "aten::bmm", "aten::addmm", "aten::baddbmm")
+
+
+def matmul_breakdown(
+    threads: int,
+    seconds: float,
+    shapes: tuple[tuple[int, int], ...] = ((150, 1024), (150, 4096), (256, 1024), (256, 4096)),
+) -> list[dict]:
+    """How much of our (inductor-compiled) update is matrix multiplication, and at what rate those matmuls run
+    at the update's own shapes: torch.profiler's self time of the matmul kernels over 20 updates, beside the
+    update's wall time without the profiler. If the update were nothing but its matmuls, it would reach
+    `matmul rate / 1024^3 GEMM rate` of the ceiling, which bounds the `% ceil` column from above."""
+    from torch.profiler import ProfilerActivity, profile
+    from torchrl.data import Bounded
+
+    torch.set_num_threads(threads)
+    spec = Bounded(-1.0, 1.0, shape=(1, ACT))
+    rows = []
+    for width, b in shapes:
+        torch._dynamo.reset()
+        torch.manual_seed(0)
+        net = NetworkConfig(width=width)
+        sac = SACConfig(compile=True, compile_backend="inductor")
+        agent = make_agent(net, sac, network_spec(net, OBS, ACT), spec, torch.device("cpu"))
+        td = batch(b)
+        ms = 1e3 * b / interleaved_rates({"ours": lambda a=agent, t=td: a.update(t)}, b, seconds, 3)["ours"]
+        n = 20
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            for _ in range(n):
+                agent.update(td)
+        mm_us = sum(e.self_cpu_time_total for e in prof.key_averages() if e.key in MATMUL_OPS) / n
+        mm_ms = min(mm_us / 1e3, ms)
+        rate = flops_per_sample(width) * b / (mm_ms / 1e3)
+        rows.append({"threads": threads, "width": width, "batch": b, "update_ms": ms, "matmul_ms": mm_ms,
+                     "matmul_share": mm_ms / ms, "matmul_flops": rate})  # fmt: skip
+        print(f"  width {width:>3} batch {b:>4}: update {ms:6.2f} ms, of which matmuls {mm_ms:6.2f} ms "
+              f"({100 * mm_ms / ms:.0f} %) at {rate / 1e9:.0f} GFLOP/s", flush=True)  # fmt: skip
+    return rows
+
+
+def breakdown(threads: int, seconds: float, gemm: float) -> list[dict]:
+    """`matmul_breakdown` with each row's bound on `% ceil`: its matmul rate over the 1024^3 GEMM rate `gemm`."""
+    rows = matmul_breakdown(threads, seconds)
+    for row in rows:
+        row["matmul_only_fraction_of_ceiling"] = row["matmul_flops"] / gemm
+        print(f"  width {row['width']:>3} batch {row['batch']:>4}: matmuls alone would reach "
+              f"{100 * row['matmul_only_fraction_of_ceiling']:.0f} % of the ceiling")  # fmt: skip
+    return rows
 
 
 def fixed_cost(threads: int, args) -> dict[str, float]:

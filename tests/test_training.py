@@ -386,17 +386,18 @@ def test_sac_update_compiled_with_inductor_matches_eager(activation):
     spec, action_spec = network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8))
     batch = _sac_batch()
     results = {}
-    # fallback_random: inductor draws the actor's noise with PyTorch's generator, so both variants sample alike
-    with inductor_config.patch(fallback_random=True):
-        for name, sac in {"eager": SACConfig(vmap_qnets=True), "inductor": SACConfig(compile=True,
-                          compile_backend="inductor")}.items():  # fmt: skip
-            torch.manual_seed(1)
-            agent = make_agent(net, sac, spec, action_spec, torch.device("cpu"))
-            torch.manual_seed(2)
-            out = agent.update(batch.clone())
-            # the gradients the update stepped with (after clipping), of actor, Q-nets and temperature
-            grads = torch.cat([p.grad.flatten() for p in agent.loss.parameters() if p.grad is not None])
-            results[name] = (torch.stack([out["loss_qvalue"], out["loss_actor"], out["loss_alpha"]]), grads)
+    # selfexp's inductor backend draws the actor's noise with PyTorch's own generator (fallback_random), so for
+    # the same seed both variants sample the same actions
+    assert not inductor_config.fallback_random
+    for name, sac in {"eager": SACConfig(vmap_qnets=True), "inductor": SACConfig(compile=True,
+                      compile_backend="inductor")}.items():  # fmt: skip
+        torch.manual_seed(1)
+        agent = make_agent(net, sac, spec, action_spec, torch.device("cpu"))
+        torch.manual_seed(2)
+        out = agent.update(batch.clone())
+        # the gradients the update stepped with (after clipping), of actor, Q-nets and temperature
+        grads = torch.cat([p.grad.flatten() for p in agent.loss.parameters() if p.grad is not None])
+        results[name] = (torch.stack([out["loss_qvalue"], out["loss_actor"], out["loss_alpha"]]), grads)
     torch.testing.assert_close(results["inductor"][0], results["eager"][0], rtol=1e-4, atol=1e-5)
     assert results["inductor"][1].numel() == results["eager"][1].numel() > 0
     torch.testing.assert_close(results["inductor"][1], results["eager"][1], rtol=1e-3, atol=1e-6)

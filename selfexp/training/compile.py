@@ -6,8 +6,9 @@ comparison whose boolean mask its partitioner saves from the forward pass, and i
 stores and reloads such masks about 10x slower than the float maths around them (2 ms per mask of
 2 x 1024 x 150 elements here, against 0.15 ms in eager PyTorch). We decompose the backward as
 `grad * max(sign(out), 0)` instead, which is exact for a threshold of 0 (ReLU's output is never negative)
-and leaves only float tensors to save, and leaky ReLU's backward alike. With them the compiled update runs
-at or below plain PyTorch's time at every benchmarked shape, where stock inductor ran up to 1.8x slower.
+and leaves only float tensors to save, and leaky ReLU's backward alike; and random numbers come from
+PyTorch's kernels (see `inductor_backend`). With them the compiled update runs below plain PyTorch's time
+at every benchmarked shape, where stock inductor ran up to 1.8x slower.
 """
 
 from __future__ import annotations
@@ -67,12 +68,20 @@ def _inductor_decompositions() -> dict:
 def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
     """torch.compile backend: inductor with the mask-free ReLU and leaky-ReLU backwards above.
 
+    Random numbers (the actor's reparameterised noise) come from PyTorch's own kernels (`fallback_random`):
+    inductor's generated CPU code calls a scalar Philox normal per element, for all 16 lanes of a vector when
+    only 8 action dimensions are live, which took ~1 ms of a 10 ms update at batch 1024. The noise is then
+    also the same stream as eager PyTorch's for the same seed.
+
     AOTAutograd's cache is off for this compile, because its key does not include the decomposition table
     and an entry from stock inductor could be reused; inductor's FX-graph cache stays on (its key is the
-    decomposed graph), so a second process compiles in about a third of the time."""
+    decomposed graph and the config), so a second process compiles in about a third of the time."""
     from torch._inductor.compile_fx import compile_fx
 
-    with torch._functorch.config.patch(enable_autograd_cache=False):
+    with (
+        torch._functorch.config.patch(enable_autograd_cache=False),
+        torch._inductor.config.patch(fallback_random=True),
+    ):
         return compile_fx(gm, example_inputs, decompositions=_inductor_decompositions())
 
 
