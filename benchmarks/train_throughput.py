@@ -64,6 +64,16 @@ def batch(b: int) -> TensorDict:
     )
 
 
+def selfexp_agent(width: int, sac: SACConfig):
+    """selfexp's SAC agent (TorchRL's SACLoss) for the benchmark's observation and action sizes, on the CPU."""
+    from torchrl.data import Bounded
+
+    net = NetworkConfig(width=width)
+    return make_agent(
+        net, sac, network_spec(net, OBS, ACT), Bounded(-1.0, 1.0, shape=(1, ACT)), torch.device("cpu")
+    )
+
+
 class PlainSAC:
     """The same SAC update written in plain PyTorch (reference for TorchRL's overhead)."""
 
@@ -153,12 +163,8 @@ def update_rows(
     batches: tuple[int, ...] = (256, 1024, 4096),
 ) -> list[dict]:
     torch.set_num_threads(threads)
-    from torchrl.data import Bounded
-
-    spec = Bounded(-1.0, 1.0, shape=(1, ACT))
     rows = []
     for width in widths:
-        net = NetworkConfig(width=width)
         for b in batches:
             torch._dynamo.reset()  # each shape traced fresh, as in a training run
             torch.manual_seed(0)
@@ -169,7 +175,7 @@ def update_rows(
                 variants["torchrl_inductor"] = SACConfig(compile=True, compile_backend="inductor")
             fns = {}
             for key, sac in variants.items():
-                agent = make_agent(net, sac, network_spec(net, OBS, ACT), spec, torch.device("cpu"))
+                agent = selfexp_agent(width, sac)
                 fns[key] = lambda a=agent, t=td: a.update(t)
             plain = PlainSAC(width)
             fns["plain"] = lambda a=plain, t=td: a.update(t)
@@ -274,7 +280,7 @@ def main() -> None:
     ap.add_argument(
         "--breakdown-only",
         action="store_true",
-        help="only the matmul share of our update (needs the GEMM rate)",
+        help="only the matmul share of our update (and the GEMM rate it is measured against)",
     )
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="benchmarks/results/train_throughput.json")
@@ -288,7 +294,7 @@ def main() -> None:
         return write(args.out, result, merge=True)
     if args.breakdown_only:
         result["gemm_flops_all_threads"] = gemm_rate(ncpu)
-        result["matmul_breakdown"] = breakdown(ncpu, args.seconds, result["gemm_flops_all_threads"])
+        result["matmul_breakdown"] = matmul_breakdown(ncpu, args.seconds, result["gemm_flops_all_threads"])
         return write(args.out, result, merge=True)
     print("GEMM rate (1024^3 float32):")
     result["gemm_flops_1_thread"] = gemm_rate(1)
@@ -315,7 +321,7 @@ def main() -> None:
               f"{r['ours_best_variant']:>17} {r['plain_samples_per_s']:>9,.0f} {r['gemm_ceiling_samples_per_s']:>9,.0f} {r['plain_over_ours']:>10.2f} "
               f"{100 * r['fraction_of_ceiling']:>5.0f}%")  # fmt: skip
     print(f"\nwhere our update's time goes ({ncpu} threads, inductor):")
-    result["matmul_breakdown"] = breakdown(ncpu, args.seconds, result["gemm_flops_all_threads"])
+    result["matmul_breakdown"] = matmul_breakdown(ncpu, args.seconds, result["gemm_flops_all_threads"])
     result["fixed_cost"] = fixed_cost(ncpu, args)
     loops(args, result)
 
@@ -326,24 +332,21 @@ MATMUL_OPS = ("aten::mm", "aten::bmm", "aten::addmm", "aten::baddbmm")
 def matmul_breakdown(
     threads: int,
     seconds: float,
+    gemm: float,
     shapes: tuple[tuple[int, int], ...] = ((150, 1024), (150, 4096), (256, 1024), (256, 4096)),
 ) -> list[dict]:
     """How much of our (inductor-compiled) update is matrix multiplication, and at what rate those matmuls run
     at the update's own shapes: torch.profiler's self time of the matmul kernels over 20 updates, beside the
     update's wall time without the profiler. If the update were nothing but its matmuls, it would reach
-    `matmul rate / 1024^3 GEMM rate` of the ceiling, which bounds the `% ceil` column from above."""
+    `matmul rate / gemm` (the 1024^3 GEMM rate) of the ceiling, which bounds the `% ceil` column from above."""
     from torch.profiler import ProfilerActivity, profile
-    from torchrl.data import Bounded
 
     torch.set_num_threads(threads)
-    spec = Bounded(-1.0, 1.0, shape=(1, ACT))
     rows = []
     for width, b in shapes:
         torch._dynamo.reset()
         torch.manual_seed(0)
-        net = NetworkConfig(width=width)
-        sac = SACConfig(compile=True, compile_backend="inductor")
-        agent = make_agent(net, sac, network_spec(net, OBS, ACT), spec, torch.device("cpu"))
+        agent = selfexp_agent(width, SACConfig(compile=True, compile_backend="inductor"))
         td = batch(b)
         ms = 1e3 * b / interleaved_rates({"ours": lambda a=agent, t=td: a.update(t)}, b, seconds, 3)["ours"]
         n = 20
@@ -354,19 +357,11 @@ def matmul_breakdown(
         mm_ms = min(mm_us / 1e3, ms)
         rate = flops_per_sample(width) * b / (mm_ms / 1e3)
         rows.append({"threads": threads, "width": width, "batch": b, "update_ms": ms, "matmul_ms": mm_ms,
-                     "matmul_share": mm_ms / ms, "matmul_flops": rate})  # fmt: skip
+                     "matmul_share": mm_ms / ms, "matmul_flops": rate,
+                     "matmul_only_fraction_of_ceiling": rate / gemm})  # fmt: skip
         print(f"  width {width:>3} batch {b:>4}: update {ms:6.2f} ms, of which matmuls {mm_ms:6.2f} ms "
-              f"({100 * mm_ms / ms:.0f} %) at {rate / 1e9:.0f} GFLOP/s", flush=True)  # fmt: skip
-    return rows
-
-
-def breakdown(threads: int, seconds: float, gemm: float) -> list[dict]:
-    """`matmul_breakdown` with each row's bound on `% ceil`: its matmul rate over the 1024^3 GEMM rate `gemm`."""
-    rows = matmul_breakdown(threads, seconds)
-    for row in rows:
-        row["matmul_only_fraction_of_ceiling"] = row["matmul_flops"] / gemm
-        print(f"  width {row['width']:>3} batch {row['batch']:>4}: matmuls alone would reach "
-              f"{100 * row['matmul_only_fraction_of_ceiling']:.0f} % of the ceiling")  # fmt: skip
+              f"({100 * mm_ms / ms:.0f} %) at {rate / 1e9:.0f} GFLOP/s; matmuls alone would reach "
+              f"{100 * rate / gemm:.0f} % of the ceiling", flush=True)  # fmt: skip
     return rows
 
 

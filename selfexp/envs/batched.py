@@ -292,6 +292,8 @@ class BatchedMujocoEnv(EnvBase):
         from torch._inductor import compile as inductor_compile
         from torch.fx.experimental.proxy_tensor import make_fx
 
+        # example inputs in `_compute`'s order (an action batch, then the buffers), cloned so tracing leaves the
+        # env's own buffers untouched
         example = tuple(
             t.clone()
             for t in (

@@ -1,12 +1,12 @@
 """torch.compile of TorchRL's SAC loss (forward and backward) on the backends `sac.compile_backend` names.
 
-`inductor` is PyTorch's inductor with one change of ours, found by profiling the SAC update on a 2-core
+`inductor` is PyTorch's inductor with two changes of ours, found by profiling the SAC update on a 2-core
 AVX-512 Xeon (benchmarks/train_throughput.py): inductor lowers ReLU's backward, `threshold_backward`, to a
 comparison whose boolean mask its partitioner saves from the forward pass, and its vectorised CPU code
 stores and reloads such masks about 10x slower than the float maths around them (2 ms per mask of
 2 x 1024 x 150 elements here, against 0.15 ms in eager PyTorch). We decompose the backward as
 `grad * max(sign(out), 0)` instead, which is exact for a threshold of 0 (ReLU's output is never negative)
-and leaves only float tensors to save, and leaky ReLU's backward alike; and random numbers come from
+and leaves only float tensors to save, and leaky ReLU's backward alike. And random numbers come from
 PyTorch's kernels (see `inductor_backend`). With them the compiled update runs below plain PyTorch's time
 at every benchmarked shape, where stock inductor ran up to 1.8x slower.
 """
