@@ -25,8 +25,9 @@ plateau:
   max_steps: 57344
   # one episode per world per window
   window_episodes: 32
-  # thresholds above a random policy's returns (walk ~100, wiggle and bob ~-1300 per 250 steps)
+  # thresholds above a random policy's returns (measured, seed 0: walk 136, wiggle -1320, bob -1346 per
+  # 250 steps), so a phase that passes beats a random policy
   min_return: -1.0e9
   pass_return: -1.0e9
-  min_return_by_behavior: {walk: 110.0, wiggle: -500.0, bob: -500.0}
-  pass_return_by_behavior: {walk: 110.0, wiggle: -500.0, bob: -500.0}
+  min_return_by_behavior: {walk: 150.0, wiggle: -500.0, bob: -500.0}
+  pass_return_by_behavior: {walk: 150.0, wiggle: -500.0, bob: -500.0}
