@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
-import tempfile
+import stat
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -27,15 +28,43 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _hidden_sibling(path: Path, suffix: str, create) -> Path:
+    """Create a new hidden entry `.{name}.{random}{suffix}` beside `path` with `create(candidate)`."""
+    for _ in range(100):
+        candidate = path.with_name(f".{path.name}.{secrets.token_hex(4)}{suffix}")
+        try:
+            create(candidate)
+        except FileExistsError:
+            continue
+        return candidate
+    raise FileExistsError(f"{path.parent}: could not create a temporary entry for {path.name}")
+
+
+def temp_file_beside(path: Path, suffix: str = ".tmp") -> Path:
+    """A new empty hidden file beside `path`. Unlike tempfile.mkstemp (mode 0600), its mode follows the
+    umask, as any file the user writes, so a published checkpoint is as readable as its folder."""
+    return _hidden_sibling(
+        path, suffix, lambda p: os.close(os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    )
+
+
+def temp_dir_beside(path: Path) -> Path:
+    """A new empty hidden folder beside `path`, its mode following the umask (tempfile.mkdtemp gives 0700)."""
+    return _hidden_sibling(path, "", lambda p: os.mkdir(p, 0o777))
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
     """A temporary path beside `path`: renamed onto `path` when the block succeeds, removed when it fails."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
-    os.close(fd)
+    tmp = temp_file_beside(path, suffix)
+    mode = stat.S_IMODE(tmp.stat().st_mode)
     try:
-        yield Path(tmp)
+        yield tmp
+        # writers that replace the file (safetensors' save_file makes its own, mode 0600) get the umask's mode back
+        if tmp.exists() and stat.S_IMODE(tmp.stat().st_mode) != mode:
+            os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -18,7 +18,6 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import shutil
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +34,7 @@ from selfexp.io import (
     read_json,
     save_npz,
     save_tensors,
+    temp_dir_beside,
 )
 from selfexp.policy import NetworkSpec, PolicyNet
 
@@ -172,7 +172,7 @@ def write_checkpoint(
     run = Path(run)
     final = run / rel
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}."))
+    tmp = temp_dir_beside(final)
     try:
         save_tensors(tmp / ACTOR_FILE, actor)
         if critic is not None:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -58,6 +60,20 @@ def test_weights_differ_between_phases_and_reference_files_need_no_pickle(smoke_
     assert not torch.equal(w0, w1)
     with np.load(ckpts[0].path / rundir.REFERENCE_FILE, allow_pickle=False) as z:
         assert z["observations"].dtype == np.float32 and z["observations"].shape[1] == 36
+
+
+def test_checkpoints_and_manifest_are_as_readable_as_any_file_the_user_writes(smoke_run):
+    # atomic writes go through temporary files and folders; their modes must follow the umask (a shared
+    # cluster's group can read the runs), not tempfile's private 0600 / 0700
+    umask = os.umask(0)
+    os.umask(umask)
+    written = [smoke_run / rundir.MANIFEST, *(smoke_run / rundir.PHASES_DIR).rglob("*")]
+    assert any(p.is_dir() for p in written) and any(p.suffix == ".safetensors" for p in written)
+    for p in written:
+        want = (0o777 if p.is_dir() else 0o666) & ~umask
+        assert stat.S_IMODE(p.stat().st_mode) == want, (
+            f"{p.relative_to(smoke_run)}: mode {p.stat().st_mode:o}"
+        )
 
 
 def test_finished_run_does_nothing_and_says_so(smoke_run):
