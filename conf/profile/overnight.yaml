@@ -1,9 +1,9 @@
 # @package _global_
 # Fig. 4 across cycles on this 2-core CPU: 10 cycles (30 phases) of 1000-step episodes, sized for < 8 hours:
-# a phase ends at its plateau or at max_steps (164k env steps, 57,696 updates: 283-295 s measured, ~200
-# updates/s), so 30 phases take at most ~2.5 h. The return thresholds are off, so every phase passes and
-# nothing is retried: the paper gives no values (S9: behaviour-specific, set by inspecting rollouts; the
-# authors' code used 1000 for every behaviour). Cycle 0 here, seed 0: walk 3634 (random 337), wiggle 3156
+# a phase ends at its plateau or at max_steps (164k env steps, 57,696 updates: 283-344 s, median 302 s,
+# ~190 updates/s, measured over 19 phases), so 30 phases take about 2.5 h (2.9 h if every phase took the
+# slowest). The return thresholds are off, so every phase passes and nothing is retried: the paper gives no
+# values (S9: behaviour-specific, set by inspecting rollouts; the authors' code used 1000 for every behaviour). Cycle 0 here, seed 0: walk 3634 (random 337), wiggle 3156
 # (random -5233), bob 3013 (random -5242). Set plateau.min_return_by_behavior / pass_return_by_behavior to
 # turn retries on; each retry adds at most one phase's time.
 profile:
