@@ -8,6 +8,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from selfexp.analysis import AnalysisError, run_analysis
 from selfexp.analysis.config import register_configs
+from selfexp.applog import ANALYSIS
 from selfexp.rundir import RunDirError
 
 register_configs()
@@ -20,7 +21,7 @@ def main(cfg: DictConfig) -> None:
         result = run_analysis(OmegaConf.to_object(cfg), HydraConfig.get().runtime.output_dir)
     except (AnalysisError, RunDirError) as exc:
         sys.exit(f"analysis: {exc}")
-    print(f"analysis: wrote {result.output_dir / 'report.html'}")
+    ANALYSIS.info(f"analysis: wrote {result.output_dir / 'report.html'}")
 
 
 if __name__ == "__main__":

@@ -112,7 +112,7 @@ def selfexp_env(
 ) -> float:
     """Our env through TorchRL's step_and_maybe_reset; physics=False skips the MuJoCo call (a diagnostic:
     what TorchRL and our observation/reward code cost on their own)."""
-    env = make_env(robot, "walk", num_envs=n, seed=0, compile=compile_env)
+    env = make_env(robot, "walk", num_envs=n, seed=0, compile=compile_env, nthread=os.cpu_count() or 1)
     actions = _action_stream(n, env.action_spec.shape[-1])
     if not physics:
         env._physics_step = lambda: None

@@ -3,6 +3,7 @@ defaults:
   - analysis_schema
   - variant: paper
   - logger: wandb
+  - override hydra/job_logging: selfexp
   - _self_
 
 # where the training app writes runs; analysis outputs go to <runs_root>/analysis/

@@ -11,6 +11,7 @@ defaults:
   - plateau: default
   - logger: wandb
   - profile: demo
+  - override hydra/job_logging: selfexp
   - _self_
 
 seed: 0

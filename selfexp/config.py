@@ -186,7 +186,7 @@ class ProfileConfig:
     warmup_steps: int = 10_000
     # length of the deterministic reference episode saved with each checkpoint (0 = episode length)
     reference_steps: int = 0
-    # torch threads for the learner (0 = all cores)
+    # threads for the learner and the physics (0 = torch's default: OMP_NUM_THREADS if set, else every core)
     threads: int = 0
     # log training metrics every this many env steps
     log_every: int = 5_000

@@ -221,6 +221,8 @@ def test_app_on_training_smoke_run(smoke_run, tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     stats = json.loads((out / "stats.json").read_text())
     assert stats["robot"] and stats["runs"][0]["checkpoints"] >= 2
+    # the analysis folder keeps what the app said
+    assert f"analysis: wrote {out / 'report.html'}" in (out / "run.log").read_text()
     for name in FIGURES[:5]:
         assert (out / "figures" / f"{name}.png").read_bytes()[:8] == PNG_MAGIC
     for r in csv.DictReader((out / "checkpoints.csv").open()):

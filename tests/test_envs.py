@@ -159,6 +159,30 @@ def test_identical_seeds_give_identical_results_and_different_seeds_differ():
     assert not torch.equal(a, c)
 
 
+def test_physics_threads_follow_torch_threads_and_do_not_change_results():
+    """nthread=0 steps the worlds on torch's intra-op thread count (what OMP_NUM_THREADS, a launcher or
+    profile.threads set), and how many threads step them never changes what they do."""
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = make_env("quadruped", "walk", num_envs=4, seed=0)
+        assert one.physics_threads == 1
+        two = make_env("quadruped", "walk", num_envs=4, seed=0, nthread=2)
+        assert two.physics_threads == 2
+
+        def policy(td):  # the same actions for both: a fixed function of the observation
+            return td.set("action", torch.sin(3 * td["observation"][..., :8]))
+
+        rolls = [env.rollout(20, policy, break_when_any_done=False) for env in (one, two)]
+        for env in (one, two):
+            env.close()
+    finally:
+        torch.set_num_threads(before)
+    torch.testing.assert_close(
+        rolls[0]["next", "observation"], rolls[1]["next", "observation"], rtol=0, atol=0
+    )
+
+
 def test_finished_worlds_reset_automatically_and_report_truncation_not_termination():
     env = make_env("quadruped", "bob", num_envs=3, seed=0, max_episode_steps=5)
     roll = env.rollout(12, break_when_any_done=False)

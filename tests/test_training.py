@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import stat
 import subprocess
@@ -18,6 +19,7 @@ import torch
 from selfexp import rundir
 from selfexp.envs import deterministic_rollout, make_env
 from selfexp.sweeps import expand_ranges
+from selfexp.training.runner import summary_table
 from tests.conftest import ROOT, app_env, default_sigint, run_app
 
 
@@ -74,6 +76,17 @@ def test_checkpoints_and_manifest_are_as_readable_as_any_file_the_user_writes(sm
         assert stat.S_IMODE(p.stat().st_mode) == want, (
             f"{p.relative_to(smoke_run)}: mode {p.stat().st_mode:o}"
         )
+
+
+def test_run_directory_log_records_what_the_console_showed(smoke_run):
+    log = (smoke_run / "train.log").read_text()
+    assert "selfexp: training quadruped through walk_wiggle_bob (6 phases, profile smoke, seed 0)" in log
+    assert "selfexp: 1 thread for the learner and for the physics" in log
+    for index, (cycle, behavior) in enumerate([(0, "walk"), (0, "wiggle"), (0, "bob"), (1, "walk")]):
+        assert f"selfexp: phase {index} (cycle {cycle}, {behavior}) " in log
+    # the closing table, and where the run is
+    assert summary_table(rundir.read_manifest(smoke_run)) in log
+    assert f"selfexp: finished; checkpoints and manifest in {smoke_run}" in log
 
 
 def test_finished_run_does_nothing_and_says_so(smoke_run):
@@ -241,9 +254,15 @@ def test_seed_range_sweep_runs_three_jobs_with_seeds_0_1_2(tmp_path):
 def test_two_job_sweep_through_the_joblib_launcher(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     run_app("launch/train.py", "-m", "seed=3,4", "profile=smoke", "logger=none", "profile.cycles=1",
-            "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"runs_root={tmp_path}", cwd=tmp_path)  # fmt: skip
+            "profile.threads=0", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"runs_root={tmp_path}", cwd=tmp_path)  # fmt: skip
     runs = sorted((tmp_path / "multirun" / "quadruped-walk_wiggle_bob-smoke").glob("*seed=*"))
     assert [rundir.read_manifest(r)["seed"] for r in runs] == [3, 4]
+    # two jobs at once share the cores: neither starts a learner or physics thread per core of its own
+    for r in runs:
+        threads = re.search(
+            r"selfexp: (\d+) threads? for the learner and for the physics", (r / "train.log").read_text()
+        )
+        assert threads and (int(threads[1]) == 1 or 2 * int(threads[1]) <= os.cpu_count())
 
 
 @pytest.mark.parametrize(

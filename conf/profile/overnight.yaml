@@ -1,11 +1,13 @@
 # @package _global_
 # Fig. 4 across cycles on this 2-core CPU: 10 cycles (30 phases) of 1000-step episodes, sized for < 8 hours:
-# a phase ends at its plateau or at max_steps (164k env steps, 57,696 updates: 283-344 s, median 302 s,
-# ~190 updates/s, measured over 19 phases), so 30 phases take about 2.5 h (2.9 h if every phase took the
-# slowest). The return thresholds are off, so every phase passes and nothing is retried: the paper gives no
-# values (S9: behaviour-specific, set by inspecting rollouts; the authors' code used 1000 for every behaviour). Cycle 0 here, seed 0: walk 3634 (random 337), wiggle 3156
-# (random -5233), bob 3013 (random -5242). Set plateau.min_return_by_behavior / pass_return_by_behavior to
-# turn retries on; each retry adds at most one phase's time.
+# a phase ends at its plateau or at max_steps (164k env steps, 57,696 updates). Measured over a full run
+# (seed 0, December 2026): 24 undisturbed phases that hit the cap took 286-397 s (median 317 s, ~180
+# updates/s), 30 phases about 2.6 h. Thresholds are the plateau defaults: no plateau below a recent mean of
+# 500 (paper and authors' code), and a phase passes at 1000 (the authors' code; S9 gives no values), else it
+# is retried.
+# In that run every phase that reached the cap ended at 1,265 or more (walk 3,278-4,799, random 337; wiggle
+# 1,265-3,406, random -5,233; bob 1,975-3,013, random -5,242); with thresholds off, one wiggle phase
+# plateaued at 92. A retry adds at most one phase's time; set plateau.*_by_behavior for your own.
 profile:
   name: overnight
   cycles: 10
@@ -27,5 +29,5 @@ plateau:
   min_steps: 98304
   max_steps: 163840
   window_episodes: 32
-  min_return: -1.0e9
-  pass_return: -1.0e9
+  min_return: 500.0
+  pass_return: 1000.0

@@ -8,7 +8,6 @@ so nothing loops over worlds in Python. Finished worlds are reset through TorchR
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, fields
 
 import mujoco
@@ -40,7 +39,8 @@ class EnvConfig:
     reset_noise_scale: float = 0.1
     # the walk target is this far along +x (m)
     target_distance: float = 1000.0
-    # MuJoCo threads (0: one per core)
+    # MuJoCo threads (0: as many as torch's intra-op threads, which follow OMP_NUM_THREADS, the CPU affinity
+    # mask and profile.threads, so parallel sweep jobs and cluster allocations share the cores they are given)
     nthread: int = 0
     # torch device for observations and rewards (physics stays on the CPU)
     device: str = "cpu"
@@ -77,7 +77,7 @@ class BatchedMujocoEnv(EnvBase):
         self.control_dt = self.physics_dt * cfg.substeps
         self.fall_height = float(self.robot.constants.FALL_HEIGHT)
         self._params = behavior.params
-        self._nthread = cfg.nthread or os.cpu_count() or 1
+        self._nthread = cfg.nthread or torch.get_num_threads()
         self._nthread = max(1, min(self._nthread, n))
         self._datas = [mujoco.MjData(m) for _ in range(self._nthread)]
         self._pool = mj_rollout.Rollout(nthread=self._nthread) if self._nthread > 1 else None
@@ -380,6 +380,11 @@ class BatchedMujocoEnv(EnvBase):
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.robot.joint_names
+
+    @property
+    def physics_threads(self) -> int:
+        """How many threads step the worlds (EnvConfig.nthread, or torch's intra-op thread count)."""
+        return self._nthread
 
 
 ENV_KEYS = {f.name for f in fields(EnvConfig)} - {"robot", "num_envs"}

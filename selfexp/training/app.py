@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 from omegaconf import DictConfig, OmegaConf
 
 from selfexp.config import TrainConfig
@@ -27,6 +25,7 @@ def train(cfg: DictConfig) -> dict:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
+    from selfexp.applog import TRAIN
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
     from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
@@ -41,11 +40,10 @@ def train(cfg: DictConfig) -> dict:
 
         group = Path(hc.sweep.dir).name
     try:
-        return CurriculumRunner(tc, run_dir, group=group).run()
+        return CurriculumRunner(tc, run_dir, group=group, echo=TRAIN.info).run()
     except KeyboardInterrupt:
-        print(
-            f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})",
-            file=sys.stderr,
+        TRAIN.warning(
+            f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})"
         )
         raise SystemExit(130) from None
     except (RunDirError, RunConfigMismatch, CompilerMissing) as exc:

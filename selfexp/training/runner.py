@@ -183,6 +183,9 @@ class CurriculumRunner:
         threads = self.cfg.profile.threads
         if threads > 0:
             torch.set_num_threads(threads)
+        # the envs made below step their worlds on as many threads (EnvConfig.nthread=0)
+        n = torch.get_num_threads()
+        self.echo(f"selfexp: {n} thread{'s' if n != 1 else ''} for the learner and for the physics")
         c = self.cfg
         self.logger = dashboard.make_logger(
             c.logger,
