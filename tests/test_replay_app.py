@@ -23,6 +23,9 @@ from tests.conftest import default_sigint
 REPO = Path(__file__).resolve().parents[1]
 CAL = calibration()
 MAX_STEP = 40
+# the streaming tests' reply timeout: the app's 50 ms default is for a real bus; a simulated servo served by a
+# thread or process of a loaded 2-core CI machine once missed it (no answer to POS_READ within 50 ms)
+LOADED_MACHINE_TIMEOUT = "bus.timeout_s=0.5"
 
 
 def app(tmp_path, *overrides: str, timeout: float = 60, wait: bool = True):
@@ -104,6 +107,7 @@ def test_replay_over_a_pseudo_terminal_follows_the_tape(tmp_path):
             f"port={pty.port}",
             "rate_hz=250",
             "ramp_s=0.1",
+            LOADED_MACHINE_TIMEOUT,
             "feedback.monitor_every=5",
             f"safety.max_step_counts={MAX_STEP}",
         )
@@ -177,6 +181,7 @@ def test_clamp_mode_plays_and_reports(tmp_path):
             "safety.on_violation=clamp",
             "rate_hz=250",
             "ramp_s=0.1",
+            LOADED_MACHINE_TIMEOUT,
         )
         chain = pty.chain
     assert out.returncode == 0, out.stdout + out.stderr
@@ -232,7 +237,7 @@ def test_app_against_another_program_on_the_far_side_of_a_pty(tmp_path):
     )
     try:
         port = re.search(r"simulated servo chain on (\S+)", sim.stdout.readline()).group(1)
-        out = app(tmp_path, f"port={port}", "rate_hz=200", "ramp_s=0.1")
+        out = app(tmp_path, f"port={port}", "rate_hz=200", "ramp_s=0.1", LOADED_MACHINE_TIMEOUT)
     finally:
         sim.send_signal(signal.SIGINT)
         tail, _ = sim.communicate(timeout=10)
