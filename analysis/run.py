@@ -1,5 +1,6 @@
 """Analysis app: `python analysis/run.py [runs=[...]] [tau=0.7] [variant=authors_code] [-m tau=0.5,0.55,...]`."""
 
+import logging
 import sys
 
 import hydra
@@ -8,10 +9,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from selfexp.analysis import AnalysisError, run_analysis
 from selfexp.analysis.config import register_configs
-from selfexp.applog import ANALYSIS
 from selfexp.rundir import RunDirError
 
 register_configs()
+log = logging.getLogger("selfexp.analysis")
 
 
 @hydra.main(config_path="../conf", config_name="analysis", version_base="1.3")
@@ -21,7 +22,7 @@ def main(cfg: DictConfig) -> None:
         result = run_analysis(OmegaConf.to_object(cfg), HydraConfig.get().runtime.output_dir)
     except (AnalysisError, RunDirError) as exc:
         sys.exit(f"analysis: {exc}")
-    ANALYSIS.info(f"analysis: wrote {result.output_dir / 'report.html'}")
+    log.info(f"analysis: wrote {result.output_dir / 'report.html'}")
 
 
 if __name__ == "__main__":

@@ -1,15 +1,11 @@
-"""Logging for the Hydra apps: what they say reaches the console and the run directory's log file.
+"""Logging for the training and analysis apps: what they say reaches the console and the job's log file.
 
-`conf/hydra/job_logging/selfexp.yaml` wires the handlers; this module holds the console format and the
-loggers the training and analysis apps write through (the replay app logs to `selfexp.hardware`).
+`conf/hydra/job_logging/selfexp.yaml` wires the handlers; this module holds the console's filter and format.
 """
 
 from __future__ import annotations
 
 import logging
-
-TRAIN = logging.getLogger("selfexp.train")
-ANALYSIS = logging.getLogger("selfexp.analysis")
 
 
 class BelowWarning(logging.Filter):

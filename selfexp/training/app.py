@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import logging
+
 from omegaconf import DictConfig, OmegaConf
 
 from selfexp.config import TrainConfig
+
+log = logging.getLogger("selfexp.train")
 
 
 def to_train_config(cfg: DictConfig) -> TrainConfig:
@@ -20,12 +24,9 @@ def to_train_config(cfg: DictConfig) -> TrainConfig:
 
 def train(cfg: DictConfig) -> dict:
     """Run the training job in Hydra's output directory (the run directory)."""
-    import logging
-
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
-    from selfexp.applog import TRAIN
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
     from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
@@ -40,9 +41,9 @@ def train(cfg: DictConfig) -> dict:
 
         group = Path(hc.sweep.dir).name
     try:
-        return CurriculumRunner(tc, run_dir, group=group, echo=TRAIN.info).run()
+        return CurriculumRunner(tc, run_dir, group=group, echo=log.info).run()
     except KeyboardInterrupt:
-        TRAIN.warning(
+        log.warning(
             f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})"
         )
         raise SystemExit(130) from None
