@@ -108,11 +108,25 @@ def _action_stream(n: int, nu: int) -> torch.Tensor:
 
 
 def selfexp_env(
-    robot: str, n: int, seconds: float, repeats: int, compile_env: bool, physics: bool = True
-) -> float:
-    """Our env through TorchRL's step_and_maybe_reset; physics=False skips the MuJoCo call (a diagnostic:
-    what TorchRL and our observation/reward code cost on their own)."""
-    env = make_env(robot, "walk", num_envs=n, seed=0, compile=compile_env, nthread=os.cpu_count() or 1)
+    robot: str,
+    n: int,
+    seconds: float,
+    repeats: int,
+    compile_env: bool,
+    physics: bool = True,
+    nthread: int = 0,
+) -> tuple[float, int]:
+    """Our env through TorchRL's step_and_maybe_reset, and how many threads stepped its physics.
+
+    nthread=0 is the env's default, chosen as the training app chooses it: at most one thread per core,
+    fewer where a thread would have too little physics (EnvConfig.min_physics_ms_per_thread). physics=False
+    skips the MuJoCo call (a diagnostic: what TorchRL and our observation/reward code cost on their own)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(os.cpu_count() or 1)  # what the training app's learner has when it makes its envs
+    try:
+        env = make_env(robot, "walk", num_envs=n, seed=0, compile=compile_env, nthread=nthread)
+    finally:
+        torch.set_num_threads(before)
     actions = _action_stream(n, env.action_spec.shape[-1])
     if not physics:
         env._physics_step = lambda: None
@@ -126,8 +140,9 @@ def selfexp_env(
         _, td = env.step_and_maybe_reset(td)
 
     rate = _rate(step, n * SUBSTEPS, seconds, repeats)
+    threads = env.physics_threads
     env.close()
-    return rate
+    return rate, threads
 
 
 def gym_ant(vector: int, seconds: float, repeats: int, mode: str = "sync") -> float:
@@ -195,18 +210,24 @@ def main() -> None:
 
     def add(what, n, rate, **kw):
         rows.append({"what": what, "num_envs": n, "physics_steps_per_s": rate, **kw})
-        print(f"  {what:<48} {n:>5} {rate:>12,.0f}", flush=True)
+        extra = f"   (physics on {kw['physics_threads']})" if "physics_threads" in kw else ""
+        print(f"  {what:<48} {n:>5} {rate:>12,.0f}{extra}", flush=True)
 
     print(f"{'what':<50} {'N':>5} {'physics steps/s':>15}")
     add("MuJoCo mj_step loop, 1 thread", 1, mujoco_single_thread(args.robot, s, r))
     for n in sizes:
         add(f"MuJoCo rollout, {ncpu} threads (physics only)", n, mujoco_rollout(args.robot, n, ncpu, s, r))
         add("MuJoCo rollout, 1 thread", n, mujoco_rollout(args.robot, n, 1, s, r))
-        add("selfexp batched env (eager)", n, selfexp_env(args.robot, n, s, r, False))
+        rate, k = selfexp_env(args.robot, n, s, r, False)
+        add("selfexp batched env (eager)", n, rate, physics_threads=k)
         if not args.no_compile:
-            add("selfexp batched env (compiled obs/reward)", n, selfexp_env(args.robot, n, s, r, True))
+            rate, k = selfexp_env(args.robot, n, s, r, True)
+            add("selfexp batched env (compiled obs/reward)", n, rate, physics_threads=k)
+        if ncpu > 1 and n > 1:
+            rate, k = selfexp_env(args.robot, n, s, r, not args.no_compile, nthread=ncpu)
+            add(f"selfexp batched env, physics forced on {ncpu} threads", n, rate, physics_threads=k)
         if n == 64:
-            rate = selfexp_env(args.robot, n, s, r, not args.no_compile, physics=False)
+            rate, k = selfexp_env(args.robot, n, s, r, not args.no_compile, physics=False)
             add("selfexp env with physics skipped (overhead only)", n, rate)
     add("Gymnasium Ant-v5, single env", 1, gym_ant(0, s, r))
     add("Gymnasium Ant-v5, SyncVectorEnv", 8, gym_ant(8, s, r, "sync"))

@@ -159,28 +159,54 @@ def test_identical_seeds_give_identical_results_and_different_seeds_differ():
     assert not torch.equal(a, c)
 
 
+def _assert_same_motion(envs, steps: int) -> None:
+    """The envs (then closed) move alike under the same actions: a fixed function of the observation."""
+
+    def policy(td):
+        return td.set("action", torch.sin(3 * td["observation"][..., :8]))
+
+    rolls = [env.rollout(steps, policy, break_when_any_done=False) for env in envs]
+    for env in envs:
+        env.close()
+    for roll in rolls[1:]:
+        torch.testing.assert_close(
+            rolls[0]["next", "observation"], roll["next", "observation"], rtol=0, atol=0
+        )
+
+
 def test_physics_threads_follow_torch_threads_and_do_not_change_results():
-    """nthread=0 steps the worlds on torch's intra-op thread count (what OMP_NUM_THREADS, a launcher or
-    profile.threads set), and how many threads step them never changes what they do."""
+    """nthread=0 steps the worlds on at most torch's intra-op thread count (what OMP_NUM_THREADS, a launcher
+    or profile.threads set), and how many threads step them never changes what they do."""
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(1)
-        one = make_env("quadruped", "walk", num_envs=4, seed=0)
+        one = make_env("quadruped", "walk", num_envs=4, seed=0, min_physics_ms_per_thread=0)
         assert one.physics_threads == 1
-        two = make_env("quadruped", "walk", num_envs=4, seed=0, nthread=2)
-        assert two.physics_threads == 2
-
-        def policy(td):  # the same actions for both: a fixed function of the observation
-            return td.set("action", torch.sin(3 * td["observation"][..., :8]))
-
-        rolls = [env.rollout(20, policy, break_when_any_done=False) for env in (one, two)]
-        for env in (one, two):
-            env.close()
     finally:
         torch.set_num_threads(before)
-    torch.testing.assert_close(
-        rolls[0]["next", "observation"], rolls[1]["next", "observation"], rtol=0, atol=0
-    )
+    two = make_env("quadruped", "walk", num_envs=4, seed=0, nthread=2)
+    assert two.physics_threads == 2
+    _assert_same_motion([one, two], 20)
+
+
+def test_automatic_physics_threads_use_the_cores_only_where_there_is_physics_enough():
+    """nthread=0 caps torch's thread count at what the batch's physics pays for: a thread needs
+    min_physics_ms_per_thread of single-threaded physics per control step (0: always all threads)."""
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        every = make_env("quadruped", "walk", num_envs=8, seed=0, min_physics_ms_per_thread=0)
+        never = make_env("quadruped", "walk", num_envs=8, seed=0, min_physics_ms_per_thread=1e9)
+    finally:
+        torch.set_num_threads(before)
+    assert (every.physics_threads, never.physics_threads) == (2, 1)
+    # the timing leaves the env as it was: it moves as an env that timed nothing
+    state = never._state.copy()
+    ms = never.single_thread_physics_ms()
+    assert 0 < ms < 1e3 and np.array_equal(state, never._state)
+    _assert_same_motion([every, never], 5)
+    with pytest.raises(ValueError, match="min_physics_ms_per_thread must be >= 0"):
+        make_env("quadruped", "walk", min_physics_ms_per_thread=-1)
 
 
 def test_finished_worlds_reset_automatically_and_report_truncation_not_termination():

@@ -81,7 +81,8 @@ def test_checkpoints_and_manifest_are_as_readable_as_any_file_the_user_writes(sm
 def test_run_directory_log_records_what_the_console_showed(smoke_run):
     log = (smoke_run / "train.log").read_text()
     assert "selfexp: training quadruped through walk_wiggle_bob (6 phases, profile smoke, seed 0)" in log
-    assert "selfexp: 1 thread for the learner and for the physics" in log
+    assert "selfexp: 1 thread for the learner" in log
+    assert "selfexp: physics of 4 worlds on 1 thread" in log
     for index, (cycle, behavior) in enumerate([(0, "walk"), (0, "wiggle"), (0, "bob"), (1, "walk")]):
         assert f"selfexp: phase {index} (cycle {cycle}, {behavior}) " in log
     # the closing table, and where the run is
@@ -259,10 +260,11 @@ def test_two_job_sweep_through_the_joblib_launcher(tmp_path):
     assert [rundir.read_manifest(r)["seed"] for r in runs] == [3, 4]
     # two jobs at once share the cores: neither starts a learner or physics thread per core of its own
     for r in runs:
-        threads = re.search(
-            r"selfexp: (\d+) threads? for the learner and for the physics", (r / "train.log").read_text()
-        )
-        assert threads and (int(threads[1]) == 1 or 2 * int(threads[1]) <= os.cpu_count())
+        log = (r / "train.log").read_text()
+        learner = re.search(r"selfexp: (\d+) threads? for the learner", log)
+        physics = re.search(r"selfexp: physics of \d+ worlds on (\d+) threads?", log)
+        for threads in (learner, physics):
+            assert threads and (int(threads[1]) == 1 or 2 * int(threads[1]) <= os.cpu_count())
 
 
 @pytest.mark.parametrize(

@@ -8,6 +8,7 @@ so nothing loops over worlds in Python. Finished worlds are reset through TorchR
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, fields
 
 import mujoco
@@ -39,9 +40,15 @@ class EnvConfig:
     reset_noise_scale: float = 0.1
     # the walk target is this far along +x (m)
     target_distance: float = 1000.0
-    # MuJoCo threads (0: as many as torch's intra-op threads, which follow OMP_NUM_THREADS, the CPU affinity
-    # mask and profile.threads, so parallel sweep jobs and cluster allocations share the cores they are given)
+    # MuJoCo threads (0: automatic, at most torch's intra-op thread count, which follows OMP_NUM_THREADS, the CPU
+    # affinity mask and profile.threads, so parallel sweep jobs and cluster allocations share the cores they are
+    # given; and no more than there is physics for, see below)
     nthread: int = 0
+    # with nthread=0, each thread needs this much single-threaded physics per control step (milliseconds, timed
+    # at construction): handing worlds to MuJoCo's pool costs time every step, and below this the calling thread
+    # alone is faster. 0.75 is measured on the 2-vCPU VM of benchmarks/env_throughput.py, where a second thread
+    # pays from ~1.5 ms (the quadruped from ~96 worlds, the hexapod from ~48); 0 always uses them all
+    min_physics_ms_per_thread: float = 0.75
     # torch device for observations and rewards (physics stays on the CPU)
     device: str = "cpu"
     # another MJCF file for the robot (same joints and actuators as its constants module)
@@ -58,6 +65,8 @@ class EnvConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.nthread < 0:
             raise ValueError(f"nthread must be >= 0, got {self.nthread}")
+        if not self.min_physics_ms_per_thread >= 0:
+            raise ValueError(f"min_physics_ms_per_thread must be >= 0, got {self.min_physics_ms_per_thread}")
 
 
 class BatchedMujocoEnv(EnvBase):
@@ -77,12 +86,6 @@ class BatchedMujocoEnv(EnvBase):
         self.control_dt = self.physics_dt * cfg.substeps
         self.fall_height = float(self.robot.constants.FALL_HEIGHT)
         self._params = behavior.params
-        self._nthread = cfg.nthread or torch.get_num_threads()
-        self._nthread = max(1, min(self._nthread, n))
-        self._datas = [mujoco.MjData(m) for _ in range(self._nthread)]
-        self._pool = mj_rollout.Rollout(nthread=self._nthread) if self._nthread > 1 else None
-        if self._pool is not None:
-            self._pool.__enter__()
         # physics buffers (float64, what mujoco.rollout reads and writes)
         self._template = np.zeros(self.robot.nstate)
         d = mujoco.MjData(m)
@@ -98,6 +101,11 @@ class BatchedMujocoEnv(EnvBase):
         # solver warm start from zero at every control step, so results never depend on thread scheduling
         self._warmstart = np.zeros((n, self._nv))
         self._models = [m] * n
+        self._nthread = self._choose_threads()
+        self._datas = [mujoco.MjData(m) for _ in range(self._nthread)]
+        self._pool = mj_rollout.Rollout(nthread=self._nthread) if self._nthread > 1 else None
+        if self._pool is not None:
+            self._pool.__enter__()
         # one contiguous chunk of worlds per thread: fewer pool tasks than MuJoCo's default of 10 per thread
         self._chunk = -(-n // self._nthread)
         self._qpos_slice = slice(1, 1 + self._nq)
@@ -119,6 +127,47 @@ class BatchedMujocoEnv(EnvBase):
         self._term_names = tuple(behavior.weights)
         self._compute_fn = self._compiled_compute() if cfg.compile else self._compute
         self.set_seed(seed)
+
+    def _choose_threads(self) -> int:
+        """EnvConfig.nthread, or with 0 torch's thread count, cut to what the batch's physics can use."""
+        cfg, n = self.cfg, self.num_envs
+        if cfg.nthread:
+            return max(1, min(cfg.nthread, n))
+        most = max(1, min(torch.get_num_threads(), n))
+        if most == 1 or cfg.min_physics_ms_per_thread == 0:
+            return most
+        ms = self.single_thread_physics_ms(enough_ms=most * cfg.min_physics_ms_per_thread)
+        return max(1, min(most, int(ms // cfg.min_physics_ms_per_thread)))
+
+    def single_thread_physics_ms(self, calls: int = 10, enough_ms: float = float("inf")) -> float:
+        """Milliseconds one thread takes for a control step of every world in motion: worlds that have moved for
+        a second of simulated time from the home pose under random controls (a fixed stream, so the figure does
+        not depend on the env's seed; physics cost depends on contacts, and a robot in mid-air is cheap) are
+        stepped `calls` times, or fewer once a step took `enough_ms` or more; the fastest step counts. The
+        env's own state, buffers and random stream are left as they were."""
+        m = self.robot.model
+        n, sub, rng = self.num_envs, self.cfg.substeps, np.random.default_rng(0)
+
+        def step(state: np.ndarray) -> tuple[np.ndarray, float]:
+            k = len(state)
+            ctrl = np.repeat(rng.uniform(-1.0, 1.0, size=(k, 1, self._nu)), sub, axis=1)
+            out = np.empty((k, sub, self.robot.nstate))
+            t0 = time.perf_counter()
+            mj_rollout.rollout([m] * k, data, state, ctrl, skip_checks=True, nstep=sub, initial_warmstart=np.zeros(
+                (k, self._nv)), state=out, sensordata=np.empty((k, sub, m.nsensordata)))  # fmt: skip
+            return out[:, -1].copy(), 1e3 * (time.perf_counter() - t0)
+
+        data = mujoco.MjData(m)
+        moving = np.tile(self._template, (min(n, 8), 1))
+        for _ in range(round(1.0 / self.control_dt)):
+            moving, _ = step(moving)
+        state, best = moving[np.arange(n) % len(moving)], float("inf")
+        for _ in range(calls):
+            state, ms = step(state)
+            best = min(best, ms)
+            if best >= enough_ms:
+                break
+        return best
 
     # ----------------------------------------------------------------- specs
     def _make_specs(self) -> None:
@@ -383,7 +432,7 @@ class BatchedMujocoEnv(EnvBase):
 
     @property
     def physics_threads(self) -> int:
-        """How many threads step the worlds (EnvConfig.nthread, or torch's intra-op thread count)."""
+        """How many threads step the worlds (EnvConfig.nthread, or the automatic choice of nthread=0)."""
         return self._nthread
 
 

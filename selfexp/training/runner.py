@@ -73,6 +73,7 @@ class CurriculumRunner:
         self.echo = echo
         self.device = torch.device(cfg.device)
         self.logger = None
+        self._physics_threads_said: int | None = None
         probe = self._make_env(cfg.curriculum.behaviors[0], num_envs=1, seed=0)
         self.robot = probe.robot
         self.action_spec_1 = probe.action_spec
@@ -183,9 +184,10 @@ class CurriculumRunner:
         threads = self.cfg.profile.threads
         if threads > 0:
             torch.set_num_threads(threads)
-        # the envs made below step their worlds on as many threads (EnvConfig.nthread=0)
+        # the envs made below step their worlds on at most as many threads (EnvConfig.nthread=0), fewer where a
+        # thread would have too little physics to pay for itself; each phase's env says how many it took
         n = torch.get_num_threads()
-        self.echo(f"selfexp: {n} thread{'s' if n != 1 else ''} for the learner and for the physics")
+        self.echo(f"selfexp: {n} thread{'s' if n != 1 else ''} for the learner")
         c = self.cfg
         self.logger = dashboard.make_logger(
             c.logger,
@@ -368,6 +370,9 @@ class CurriculumRunner:
         torch.manual_seed(seed)
         np.random.seed(seed % 2**32)
         env = self._make_env(behavior, num_envs=p.num_envs, seed=seed)
+        if env.physics_threads != self._physics_threads_said:
+            k = self._physics_threads_said = env.physics_threads
+            self.echo(f"selfexp: physics of {p.num_envs} worlds on {k} thread{'s' if k != 1 else ''}")
         tenv = TransformedEnv(env, RewardSum())
         agent: SACAgent = make_agent(c.network, c.sac, self.spec, env.action_spec, self.device)
         if actor_in is not None:
