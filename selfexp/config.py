@@ -186,7 +186,8 @@ class ProfileConfig:
     warmup_steps: int = 10_000
     # length of the deterministic reference episode saved with each checkpoint (0 = episode length)
     reference_steps: int = 0
-    # threads for the learner and the physics (0 = torch's default: OMP_NUM_THREADS if set, else every core)
+    # threads for the learner, and the most the physics may use (0 = torch's default: OMP_NUM_THREADS if set,
+    # else every core)
     threads: int = 0
     # log training metrics every this many env steps
     log_every: int = 5_000

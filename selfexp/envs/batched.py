@@ -103,9 +103,9 @@ class BatchedMujocoEnv(EnvBase):
         self._models = [m] * n
         self._nthread = self._choose_threads()
         self._datas = [mujoco.MjData(m) for _ in range(self._nthread)]
-        self._pool = mj_rollout.Rollout(nthread=self._nthread) if self._nthread > 1 else None
-        if self._pool is not None:
-            self._pool.__enter__()
+        # a persistent rollout object; with one thread (nthread=0 to MuJoCo) it steps on the calling thread
+        self._pool = mj_rollout.Rollout(nthread=self._nthread if self._nthread > 1 else 0)
+        self._pool.__enter__()
         # one contiguous chunk of worlds per thread: fewer pool tasks than MuJoCo's default of 10 per thread
         self._chunk = -(-n // self._nthread)
         self._qpos_slice = slice(1, 1 + self._nq)
@@ -402,8 +402,7 @@ class BatchedMujocoEnv(EnvBase):
     def _physics_step(self) -> None:
         """Advance every world by `substeps` physics steps under the controls in `self._ctrl`."""
         # the fast path: shapes are fixed at construction, so MuJoCo's checks and allocations are skipped
-        rollout = self._pool.rollout if self._pool is not None else mj_rollout.rollout
-        rollout(
+        self._pool.rollout(
             self._models,
             self._datas,
             self._state,

@@ -187,7 +187,7 @@ class CurriculumRunner:
         # the envs made below step their worlds on at most as many threads (EnvConfig.nthread=0), fewer where a
         # thread would have too little physics to pay for itself; each phase's env says how many it took
         n = torch.get_num_threads()
-        self.echo(f"selfexp: {n} thread{'s' if n != 1 else ''} for the learner")
+        self.echo(f"selfexp: {_threads(n)} for the learner")
         c = self.cfg
         self.logger = dashboard.make_logger(
             c.logger,
@@ -372,7 +372,7 @@ class CurriculumRunner:
         env = self._make_env(behavior, num_envs=p.num_envs, seed=seed)
         if env.physics_threads != self._physics_threads_said:
             k = self._physics_threads_said = env.physics_threads
-            self.echo(f"selfexp: physics of {p.num_envs} worlds on {k} thread{'s' if k != 1 else ''}")
+            self.echo(f"selfexp: physics of {p.num_envs} worlds on {_threads(k)}")
         tenv = TransformedEnv(env, RewardSum())
         agent: SACAgent = make_agent(c.network, c.sac, self.spec, env.action_spec, self.device)
         if actor_in is not None:
@@ -519,6 +519,10 @@ class CurriculumRunner:
         metrics["plateau/plateaued"] = float(stats.plateaued)
         bar.set_postfix(ret=f"{detector.recent_mean():.1f}", upd=updates, refresh=False)
         dashboard.log_metrics(self.logger, {k: v for k, v in metrics.items() if _finite(v)}, global_step)
+
+
+def _threads(k: int) -> str:
+    return f"{k} thread{'s' if k != 1 else ''}"
 
 
 def _finite(v) -> bool:

@@ -1,6 +1,6 @@
 # a sweep over this machine's cores (pip install -e ".[launchers]"): hydra/launcher=local_cores
-# each job is its own process; joblib sets OMP_NUM_THREADS = cores // n_jobs in each, and both the learner and
-# MuJoCo follow it (train.log names the count); profile.threads=N overrides it
+# each job is its own process; joblib sets OMP_NUM_THREADS = cores // n_jobs in each: the learner follows it and
+# MuJoCo takes at most as many (train.log names both counts); profile.threads=N overrides it
 defaults:
   - joblib
   - _self_
