@@ -14,6 +14,7 @@ import json
 import os
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -22,7 +23,7 @@ import numpy as np
 import torch
 from mujoco import rollout
 
-from selfexp.envs import make_env
+from selfexp.envs import awake, make_env
 from selfexp.robots import robot_model
 
 SUBSTEPS = 2
@@ -59,12 +60,21 @@ def mujoco_single_thread(robot: str, seconds: float, repeats: int) -> float:
     return _rate(step, SUBSTEPS, seconds, repeats)
 
 
-def mujoco_rollout(robot: str, n: int, nthread: int, seconds: float, repeats: int) -> float:
+def mujoco_rollout(
+    robot: str, n: int, nthread: int, seconds: float, repeats: int, keep_awake: bool = False
+) -> float:
     """mujoco.rollout on a persistent pool, one control step per call (the same call shape as our env);
-    the best of MuJoCo's default chunking and one chunk per thread."""
-    return max(
-        _mujoco_rollout(robot, n, nthread, seconds, repeats, chunk) for chunk in (None, -(-n // nthread))
-    )
+    the best of MuJoCo's default chunking and one chunk per thread; keep_awake: with selfexp's spinners
+    (EnvConfig.keep_cores_awake) holding the cores out of idle halts meanwhile."""
+    if keep_awake:
+        awake.acquire()
+    try:
+        return max(
+            _mujoco_rollout(robot, n, nthread, seconds, repeats, chunk) for chunk in (None, -(-n // nthread))
+        )
+    finally:
+        if keep_awake:
+            awake.release()
 
 
 def _mujoco_rollout(
@@ -115,16 +125,26 @@ def selfexp_env(
     compile_env: bool,
     physics: bool = True,
     nthread: int = 0,
+    keep_awake: bool = False,
 ) -> tuple[float, int]:
     """Our env through TorchRL's step_and_maybe_reset, and how many threads stepped its physics.
 
     nthread=0 is the env's default, chosen as the training app chooses it: at most one thread per core,
     fewer where a thread would have too little physics (EnvConfig.min_physics_ms_per_thread). physics=False
-    skips the MuJoCo call (a diagnostic: what TorchRL and our observation/reward code cost on their own)."""
+    skips the MuJoCo call (a diagnostic: what TorchRL and our observation/reward code cost on their own);
+    keep_awake sets EnvConfig.keep_cores_awake."""
     before = torch.get_num_threads()
     torch.set_num_threads(os.cpu_count() or 1)  # what the training app's learner has when it makes its envs
     try:
-        env = make_env(robot, "walk", num_envs=n, seed=0, compile=compile_env, nthread=nthread)
+        env = make_env(
+            robot,
+            "walk",
+            num_envs=n,
+            seed=0,
+            compile=compile_env,
+            nthread=nthread,
+            keep_cores_awake=keep_awake,
+        )
     finally:
         torch.set_num_threads(before)
     actions = _action_stream(n, env.action_spec.shape[-1])
@@ -211,12 +231,16 @@ def main() -> None:
     def add(what, n, rate, **kw):
         rows.append({"what": what, "num_envs": n, "physics_steps_per_s": rate, **kw})
         extra = f"   (physics on {kw['physics_threads']})" if "physics_threads" in kw else ""
-        print(f"  {what:<48} {n:>5} {rate:>12,.0f}{extra}", flush=True)
+        print(f"  {what:<58} {n:>5} {rate:>12,.0f}{extra}", flush=True)
 
-    print(f"{'what':<50} {'N':>5} {'physics steps/s':>15}")
+    can_keep_awake = sys.platform.startswith("linux") and ncpu > 1
+    print(f"{'what':<60} {'N':>5} {'physics steps/s':>15}")
     add("MuJoCo mj_step loop, 1 thread", 1, mujoco_single_thread(args.robot, s, r))
     for n in sizes:
         add(f"MuJoCo rollout, {ncpu} threads (physics only)", n, mujoco_rollout(args.robot, n, ncpu, s, r))
+        if can_keep_awake:
+            rate = mujoco_rollout(args.robot, n, ncpu, s, r, keep_awake=True)
+            add(f"MuJoCo rollout, {ncpu} threads, cores kept awake (physics only)", n, rate)
         add("MuJoCo rollout, 1 thread", n, mujoco_rollout(args.robot, n, 1, s, r))
         rate, k = selfexp_env(args.robot, n, s, r, False)
         add("selfexp batched env (eager)", n, rate, physics_threads=k)
@@ -226,10 +250,19 @@ def main() -> None:
         if ncpu > 1 and n > 1:
             rate, k = selfexp_env(args.robot, n, s, r, not args.no_compile, nthread=ncpu)
             add(f"selfexp batched env, physics forced on {ncpu} threads", n, rate, physics_threads=k)
+        if can_keep_awake and n > 1:
+            rate, k = selfexp_env(args.robot, n, s, r, not args.no_compile, keep_awake=True)
+            add("selfexp batched env, keep_cores_awake=true", n, rate, physics_threads=k)
         if n == 64:
             rate, k = selfexp_env(args.robot, n, s, r, not args.no_compile, physics=False)
             add("selfexp env with physics skipped (overhead only)", n, rate)
     add("Gymnasium Ant-v5, single env", 1, gym_ant(0, s, r))
+    if can_keep_awake:  # the baseline under the same condition as our kept-awake row
+        awake.acquire()
+        try:
+            add("Gymnasium Ant-v5, single env, cores kept awake", 1, gym_ant(0, s, r))
+        finally:
+            awake.release()
     add("Gymnasium Ant-v5, SyncVectorEnv", 8, gym_ant(8, s, r, "sync"))
     add("Gymnasium Ant-v5, AsyncVectorEnv", 8, gym_ant(8, s, r, "async"))
     add("TorchRL GymEnv(Ant-v5), single env", 1, torchrl_gym_ant(s, r))
@@ -239,10 +272,15 @@ def main() -> None:
             x["physics_steps_per_s"] for x in rows if x["what"].startswith(what) and x["num_envs"] == n
         )
 
-    limit64 = get("MuJoCo rollout, " + str(ncpu), 64)
-    gym1 = get("Gymnasium Ant-v5, single", 1)
+    # the limit is the best MuJoCo does on every core, with or without the cores kept awake
+    limit64 = max(x["physics_steps_per_s"] for x in rows if x["num_envs"] == 64
+                  and x["what"].startswith(f"MuJoCo rollout, {ncpu} threads"))  # fmt: skip
+    # and Gymnasium's single env at its best, with or without them
+    gym1 = max(x["physics_steps_per_s"] for x in rows if x["what"].startswith("Gymnasium Ant-v5, single"))
     targets = {}
-    for label in ("selfexp batched env (eager)", "selfexp batched env (compiled obs/reward)"):
+    labels = ("selfexp batched env (eager)", "selfexp batched env (compiled obs/reward)",
+              "selfexp batched env, keep_cores_awake=true")  # fmt: skip
+    for label in labels:
         try:
             ours = get(label, 64)
         except StopIteration:

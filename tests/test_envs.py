@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -10,6 +13,7 @@ from torchrl.envs.utils import check_env_specs
 from selfexp.envs import BEHAVIORS, make_env
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
+from selfexp.envs.batched import BatchedMujocoEnv
 from selfexp.robots import robot_model
 
 OBS_DIM = {"quadruped": 36, "hexapod": 66}
@@ -207,6 +211,35 @@ def test_automatic_physics_threads_use_the_cores_only_where_there_is_physics_eno
     _assert_same_motion([every, never], 5)
     with pytest.raises(ValueError, match="min_physics_ms_per_thread must be >= 0"):
         make_env("quadruped", "walk", min_physics_ms_per_thread=-1)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="keep_cores_awake is Linux only")
+def test_keep_cores_awake_spins_one_idle_priority_thread_per_cpu_while_an_env_is_open(monkeypatch):
+    """keep_cores_awake: one SCHED_IDLE thread pinned to each CPU of the process while any such env is open,
+    gone when the last closes (also when building one fails); a lower automatic thread threshold; same motion."""
+    from selfexp.envs import awake
+
+    cpus = sorted(os.sched_getaffinity(0))
+    a = make_env("quadruped", "walk", num_envs=4, seed=0, keep_cores_awake=True)
+    b = make_env("quadruped", "walk", num_envs=4, seed=0, keep_cores_awake=True, nthread=2)
+    spinners = awake.spinner_threads()
+    assert awake.holders() == 2 and len(spinners) == len(cpus)
+    for cpu, t in zip(cpus, spinners, strict=True):
+        assert os.sched_getscheduler(t.native_id) == os.SCHED_IDLE
+        assert os.sched_getaffinity(t.native_id) == {cpu}
+    assert a.cfg.min_physics_ms_per_thread == 0.2
+    assert make_env("quadruped", "walk").cfg.min_physics_ms_per_thread == 0.75
+    plain = make_env("quadruped", "walk", num_envs=4, seed=0)
+    a.close()
+    assert awake.holders() == 1 and len(awake.spinner_threads()) == len(cpus)
+    _assert_same_motion([plain, b], 10)  # closes b, the last holder
+    assert awake.holders() == 0 and awake.spinner_threads() == []
+    assert not any(t.is_alive() for t in spinners)
+    # an env that fails half-built lets go of the cores too
+    monkeypatch.setattr(BatchedMujocoEnv, "_make_specs", lambda self: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        make_env("quadruped", "walk", keep_cores_awake=True)
+    assert awake.holders() == 0 and awake.spinner_threads() == []
 
 
 def test_finished_worlds_reset_automatically_and_report_truncation_not_termination():

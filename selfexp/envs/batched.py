@@ -19,6 +19,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from selfexp.envs import awake
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
 from selfexp.robots import TRAINABLE_ROBOTS, RobotModel, compile_model, robot_model
@@ -46,9 +47,15 @@ class EnvConfig:
     nthread: int = 0
     # with nthread=0, each thread needs this much single-threaded physics per control step (milliseconds, timed
     # at construction): handing worlds to MuJoCo's pool costs time every step, and below this the calling thread
-    # alone is faster. 0.75 is measured on the 2-vCPU VM of benchmarks/env_throughput.py, where a second thread
-    # pays from ~1.5 ms (the quadruped from ~96 worlds, the hexapod from ~48); 0 always uses them all
-    min_physics_ms_per_thread: float = 0.75
+    # alone is faster. None: 0.75, or 0.2 with keep_cores_awake, both measured on the 2-vCPU VM of
+    # benchmarks/env_throughput.py, where a second thread pays from ~1.5 ms (the quadruped from ~96 worlds, the
+    # hexapod from ~48), and from ~0.4 ms with the cores kept awake; 0 always uses them all
+    min_physics_ms_per_thread: float | None = None
+    # while the env is open, keep every CPU of the process busy when otherwise idle (one SCHED_IDLE spinning
+    # thread per CPU, selfexp.envs.awake), for machines whose idle CPUs halt and wake up slow, as on the VM
+    # above, where it made 64 quadruped worlds on two threads ~30 % faster; the CPUs then show as fully busy.
+    # Linux only
+    keep_cores_awake: bool = False
     # torch device for observations and rewards (physics stays on the CPU)
     device: str = "cpu"
     # another MJCF file for the robot (same joints and actuators as its constants module)
@@ -65,6 +72,8 @@ class EnvConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.nthread < 0:
             raise ValueError(f"nthread must be >= 0, got {self.nthread}")
+        if self.min_physics_ms_per_thread is None:
+            self.min_physics_ms_per_thread = 0.2 if self.keep_cores_awake else 0.75
         if not self.min_physics_ms_per_thread >= 0:
             raise ValueError(f"min_physics_ms_per_thread must be >= 0, got {self.min_physics_ms_per_thread}")
 
@@ -101,6 +110,18 @@ class BatchedMujocoEnv(EnvBase):
         # solver warm start from zero at every control step, so results never depend on thread scheduling
         self._warmstart = np.zeros((n, self._nv))
         self._models = [m] * n
+        self._holds_awake = False
+        if cfg.keep_cores_awake:
+            awake.acquire()  # before the thread choice below, so it is timed as the env will run
+            self._holds_awake = True
+        try:
+            self._setup_physics_and_maths(seed)
+        except BaseException:
+            self._release_awake()
+            raise
+
+    def _setup_physics_and_maths(self, seed: int) -> None:
+        cfg, m, n = self.cfg, self.robot.model, self.num_envs
         self._nthread = self._choose_threads()
         self._datas = [mujoco.MjData(m) for _ in range(self._nthread)]
         # a persistent rollout object; with one thread (nthread=0 to MuJoCo) it steps on the calling thread
@@ -124,7 +145,7 @@ class BatchedMujocoEnv(EnvBase):
         self._steps = torch.zeros(n, dtype=torch.int64, device=dev)
         self._rng = np.random.default_rng(seed)
         self._make_specs()
-        self._term_names = tuple(behavior.weights)
+        self._term_names = tuple(self.behavior.weights)
         self._compute_fn = self._compiled_compute() if cfg.compile else self._compute
         self.set_seed(seed)
 
@@ -422,7 +443,13 @@ class BatchedMujocoEnv(EnvBase):
         if getattr(self, "_pool", None) is not None:
             self._pool.__exit__(None, None, None)
             self._pool = None
+        self._release_awake()
         super().close(raise_if_closed=raise_if_closed)
+
+    def _release_awake(self) -> None:
+        if getattr(self, "_holds_awake", False):
+            self._holds_awake = False
+            awake.release()
 
     # ----------------------------------------------------------------- helpers
     @property
