@@ -255,14 +255,15 @@ def test_seed_range_sweep_runs_three_jobs_with_seeds_0_1_2(tmp_path):
 def test_two_job_sweep_through_the_joblib_launcher(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     run_app("launch/train.py", "-m", "seed=3,4", "profile=smoke", "logger=none", "profile.cycles=1",
-            "profile.threads=0", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"runs_root={tmp_path}", cwd=tmp_path)  # fmt: skip
+            "profile.threads=0", "profile.keep_cores_awake=true", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+            f"runs_root={tmp_path}", cwd=tmp_path)  # fmt: skip
     runs = sorted((tmp_path / "multirun" / "quadruped-walk_wiggle_bob-smoke").glob("*seed=*"))
     assert [rundir.read_manifest(r)["seed"] for r in runs] == [3, 4]
     # two jobs at once share the cores: neither starts a learner or physics thread per core of its own
     for r in runs:
         log = (r / "train.log").read_text()
         learner = re.search(r"selfexp: (\d+) threads? for the learner", log)
-        physics = re.search(r"selfexp: physics of \d+ worlds on (\d+) threads?", log)
+        physics = re.search(r"selfexp: physics of \d+ worlds on (\d+) threads?, cores kept awake", log)
         for threads in (learner, physics):
             assert threads and (int(threads[1]) == 1 or 2 * int(threads[1]) <= os.cpu_count())
 

@@ -53,7 +53,7 @@ class EnvConfig:
     min_physics_ms_per_thread: float | None = None
     # while the env is open, keep every CPU of the process busy when otherwise idle (one SCHED_IDLE spinning
     # thread per CPU, selfexp.envs.awake), for machines whose idle CPUs halt and wake up slow, as on the VM
-    # above, where it made 64 quadruped worlds on two threads ~30 % faster; the CPUs then show as fully busy.
+    # above, where it made 64 quadruped worlds 25-40 % faster (on two threads); the CPUs then show as fully busy.
     # Linux only
     keep_cores_awake: bool = False
     # torch device for observations and rewards (physics stays on the CPU)

@@ -81,7 +81,9 @@ class CurriculumRunner:
         self.spec = network_spec(cfg.network, self.robot.obs_dim, self.robot.num_joints)
 
     # --------------------------------------------------------------------------------- environment
-    def _make_env(self, behavior: str, *, num_envs: int, seed: int) -> BatchedMujocoEnv:
+    def _make_env(
+        self, behavior: str, *, num_envs: int, seed: int, keep_awake: bool = False
+    ) -> BatchedMujocoEnv:
         c = self.cfg
         return make_env(
             c.robot.name,
@@ -94,6 +96,7 @@ class CurriculumRunner:
             xml_path=c.robot.xml_path,
             compile=c.profile.compile_env,
             device=c.device,
+            keep_cores_awake=keep_awake,
         )
 
     # --------------------------------------------------------------------------------- manifest
@@ -369,10 +372,11 @@ class CurriculumRunner:
         c, p = self.cfg, self.cfg.profile
         torch.manual_seed(seed)
         np.random.seed(seed % 2**32)
-        env = self._make_env(behavior, num_envs=p.num_envs, seed=seed)
+        env = self._make_env(behavior, num_envs=p.num_envs, seed=seed, keep_awake=p.keep_cores_awake)
         if env.physics_threads != self._physics_threads_said:
             k = self._physics_threads_said = env.physics_threads
-            self.echo(f"selfexp: physics of {p.num_envs} worlds on {_threads(k)}")
+            awake = ", cores kept awake" if p.keep_cores_awake else ""
+            self.echo(f"selfexp: physics of {p.num_envs} worlds on {_threads(k)}{awake}")
         tenv = TransformedEnv(env, RewardSum())
         agent: SACAgent = make_agent(c.network, c.sac, self.spec, env.action_spec, self.device)
         if actor_in is not None:
