@@ -1,9 +1,10 @@
 """Keep this process's cores out of idle halts while a batched env is open (EnvConfig.keep_cores_awake).
 
 On some virtual machines a vCPU with nothing to run halts at once (for example a KVM guest booted with the
-`haltpoll` idle driver and `haltpoll.guest_halt_poll_ns=0`), and a thread that slept, even for 50 us, then runs
-about 1.6x slower for several milliseconds (`benchmarks/env_throughput.py` prints this machine's figure). MuJoCo's
-thread pool sleeps between control steps and its caller sleeps while the pool works, so every step pays.
+`haltpoll` idle driver and `haltpoll.guest_halt_poll_ns=0`), and a thread that slept, even for 50 us, then ran
+1.2-1.75x slower for several milliseconds on the VM of the README. MuJoCo's thread pool sleeps between control
+steps and its caller sleeps while the pool works, so every step pays. `benchmarks/env_throughput.py` measures
+MuJoCo's loop and our env with and without the cores kept awake, which shows whether a machine is of this kind.
 
 While held, one thread per CPU of the process's affinity mask, pinned to its CPU and scheduled SCHED_IDLE (it runs
 only when nothing else on that CPU wants to, and yields to any other thread at once), spins in
