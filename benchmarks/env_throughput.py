@@ -66,15 +66,10 @@ def mujoco_rollout(
     """mujoco.rollout on a persistent pool, one control step per call (the same call shape as our env);
     the best of MuJoCo's default chunking and one chunk per thread; keep_awake: with selfexp's spinners
     (EnvConfig.keep_cores_awake) holding the cores out of idle halts meanwhile."""
-    if keep_awake:
-        awake.acquire()
-    try:
+    with awake.held(keep_awake):
         return max(
             _mujoco_rollout(robot, n, nthread, seconds, repeats, chunk) for chunk in (None, -(-n // nthread))
         )
-    finally:
-        if keep_awake:
-            awake.release()
 
 
 def _mujoco_rollout(
@@ -258,11 +253,8 @@ def main() -> None:
             add("selfexp env with physics skipped (overhead only)", n, rate)
     add("Gymnasium Ant-v5, single env", 1, gym_ant(0, s, r))
     if can_keep_awake:  # the baseline under the same condition as our kept-awake row
-        awake.acquire()
-        try:
+        with awake.held():
             add("Gymnasium Ant-v5, single env, cores kept awake", 1, gym_ant(0, s, r))
-        finally:
-            awake.release()
     add("Gymnasium Ant-v5, SyncVectorEnv", 8, gym_ant(8, s, r, "sync"))
     add("Gymnasium Ant-v5, AsyncVectorEnv", 8, gym_ant(8, s, r, "async"))
     add("TorchRL GymEnv(Ant-v5), single env", 1, torchrl_gym_ant(s, r))

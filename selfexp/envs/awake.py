@@ -15,11 +15,13 @@ only. Results do not depend on it (physics is the same on any thread).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import os
 import sys
 import threading
+from collections.abc import Iterator
 
 _lock = threading.Lock()
 _holders = 0
@@ -31,7 +33,7 @@ _libc: ctypes.CDLL | None = None
 def _load_libc() -> ctypes.CDLL:
     if not sys.platform.startswith("linux") or not hasattr(os, "SCHED_IDLE"):
         raise RuntimeError(f"keep_cores_awake needs Linux (SCHED_IDLE threads); this is {sys.platform}")
-    lib = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    lib = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
     for name in ("pthread_spin_init", "pthread_spin_lock", "pthread_spin_unlock"):
         if not hasattr(lib, name):
             raise RuntimeError(f"keep_cores_awake needs {name} from the C library, which this one lacks")
@@ -84,6 +86,19 @@ def release() -> None:
                 t.join()
             _spinners.clear()
             _spin_word = None
+
+
+@contextlib.contextmanager
+def held(enabled: bool = True) -> Iterator[None]:
+    """The cores kept awake for the duration of a `with` block (nothing happens when not enabled)."""
+    if not enabled:
+        yield
+        return
+    acquire()
+    try:
+        yield
+    finally:
+        release()
 
 
 def holders() -> int:
