@@ -265,14 +265,14 @@ def main() -> None:
         )
 
     # the limit is the best MuJoCo does on every core, with or without the cores kept awake
-    limit64 = max(x["physics_steps_per_s"] for x in rows if x["num_envs"] == 64
-                  and x["what"].startswith(f"MuJoCo rollout, {ncpu} threads"))  # fmt: skip
+    limit64 = max((x["physics_steps_per_s"] for x in rows if x["num_envs"] == 64
+                   and x["what"].startswith(f"MuJoCo rollout, {ncpu} threads")), default=None)  # fmt: skip
     # and Gymnasium's single env at its best, with or without them
     gym1 = max(x["physics_steps_per_s"] for x in rows if x["what"].startswith("Gymnasium Ant-v5, single"))
     targets = {}
     labels = ("selfexp batched env (eager)", "selfexp batched env (compiled obs/reward)",
               "selfexp batched env, keep_cores_awake=true")  # fmt: skip
-    for label in labels:
+    for label in labels:  # nothing at 64 when --sizes leaves it out
         try:
             ours = get(label, 64)
         except StopIteration:
@@ -283,7 +283,10 @@ def main() -> None:
             "times_gymnasium_single_ant_v5": ours / gym1,
             "meets_3x": ours / gym1 >= 3.0,
         }
-    print("\ntargets at num_envs=64:")
+    if limit64 is None:
+        print("\ntargets are judged at num_envs=64, which --sizes left out")
+    else:
+        print("\ntargets at num_envs=64:")
     for k, v in targets.items():
         print(f"  {k}: {100 * v['fraction_of_mujoco_multithreaded_at_64']:.0f}% of MuJoCo multithreaded "
               f"(target 90%), {v['times_gymnasium_single_ant_v5']:.1f}x Gymnasium Ant-v5 (target 3x)")  # fmt: skip
