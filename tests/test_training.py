@@ -159,16 +159,25 @@ def _wait_for_phases(run_dir: Path, proc: subprocess.Popen, n: int, timeout: flo
     pytest.fail("training did not reach the phase in time")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
-def test_killed_or_interrupted_run_resumes_without_training_a_phase_twice(tmp_path, sig):
+@pytest.mark.parametrize(
+    "sigs",
+    [[signal.SIGKILL], [signal.SIGINT], [signal.SIGINT, signal.SIGINT]],
+    ids=["kill", "ctrl-c", "ctrl-c-twice"],
+)
+def test_killed_or_interrupted_run_resumes_without_training_a_phase_twice(tmp_path, sigs):
     run_dir = tmp_path / "run"
     proc = _start_training(run_dir)
     _wait_for_phases(run_dir, proc, 1)
-    proc.send_signal(sig)
+    for sig in sigs:
+        proc.send_signal(sig)
+        time.sleep(0.02)
     _out, err = proc.communicate(timeout=120)
-    if sig == signal.SIGINT:
-        assert proc.returncode == 130
+    if sigs[0] == signal.SIGINT:
+        # an interruption, never a crash, whichever library call or exit handler the second Ctrl-C lands in
+        assert proc.returncode == 130, err[-3000:]
+        assert "stopping at the end of this step" in err
         assert "rerun the same command to resume" in err
+        assert "Traceback" not in err
     done = json.loads((run_dir / "manifest.json").read_text())
     finished = [p["attempts"][-1]["checkpoint"] for p in done["phases"]]
     stamps = {c: (run_dir / c / "meta.json").stat().st_mtime_ns for c in finished}

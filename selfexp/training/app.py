@@ -27,6 +27,7 @@ def train(cfg: DictConfig) -> dict:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
+    from selfexp import interrupt
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
     from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
@@ -41,12 +42,18 @@ def train(cfg: DictConfig) -> dict:
 
         group = Path(hc.sweep.dir).name
     try:
-        return CurriculumRunner(tc, run_dir, group=group, echo=log.info).run()
-    except KeyboardInterrupt:
+        # the first Ctrl-C stops at the end of the current collector batch, the second at once; once stopped,
+        # the app only exits, and ignores further Ctrl-C
+        with interrupt.stop_at_safe_points(then_exit=True):
+            return CurriculumRunner(tc, run_dir, group=group, echo=log.info).run()
+    except (RunDirError, RunConfigMismatch, CompilerMissing) as exc:
+        # problems the user can fix (a run directory of another run, no C++ compiler): one line, no traceback
+        raise SystemExit(f"selfexp: {exc}") from None
+    except BaseException as exc:
+        # a KeyboardInterrupt, or what a library made of one (see selfexp.interrupt)
+        if not interrupt.was_interrupted(exc):
+            raise
         log.warning(
             f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})"
         )
         raise SystemExit(130) from None
-    except (RunDirError, RunConfigMismatch, CompilerMissing) as exc:
-        # problems the user can fix (a run directory of another run, no C++ compiler): one line, no traceback
-        raise SystemExit(f"selfexp: {exc}") from None

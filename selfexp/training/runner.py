@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from selfexp import dashboard, rundir
+from selfexp import dashboard, interrupt, rundir
 from selfexp.config import TrainConfig
 from selfexp.envs import BatchedMujocoEnv, deterministic_rollout, make_env
 from selfexp.io import load_tensors
@@ -203,6 +203,7 @@ class CurriculumRunner:
         try:
             self._random_returns(manifest)
             while manifest["next_phase"] < self.total_phases:
+                interrupt.check()
                 self._run_phase(manifest)
             manifest["status"] = "finished"
             rundir.write_manifest(self.run_dir, manifest)
@@ -229,6 +230,7 @@ class CurriculumRunner:
                 td = env.rollout(self.cfg.profile.max_episode_steps, break_when_any_done=False)
             manifest["random_returns"][b] = float(td["next", "reward"].sum(-2).mean())
             env.close()
+            interrupt.check()
         rundir.write_manifest(self.run_dir, manifest)
 
     def _incoming_weights(self, manifest: dict) -> tuple[dict | None, dict | None]:
@@ -444,6 +446,7 @@ class CurriculumRunner:
                 t_update += t0 - t1
                 collector.update_policy_weights_()
                 bar.update(n)
+                interrupt.check()  # a Ctrl-C stops here, between batches (see selfexp.interrupt)
                 if steps - last_log >= p.log_every:
                     last_log = steps
                     stats = detector.stats()

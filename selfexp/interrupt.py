@@ -1,0 +1,87 @@
+"""Ctrl-C that stops a long job at a safe point.
+
+Python raises `KeyboardInterrupt` wherever the main thread happens to be when SIGINT arrives. Inside some
+library code that is not survivable: tensordict's `to_module` context (used by TorchRL's SAC loss) turns a
+`KeyboardInterrupt` raised in its body into `RuntimeError: Converting a tensordict to boolean value is not
+permitted`, so an interrupted run looked like a crash (exit 1) instead of an interruption (exit 130).
+
+`stop_at_safe_points()` makes the first Ctrl-C only set a flag; the job calls `check()` where stopping is
+safe (between collector batches, between phases) and the `KeyboardInterrupt` is raised there. A second Ctrl-C
+raises at once, for a job stuck in a long call. `was_interrupted()` recognises an exception that a library
+made out of a `KeyboardInterrupt`, for that second case.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+_requested = False
+
+
+def requested() -> bool:
+    """Whether a Ctrl-C is waiting to be acted on."""
+    return _requested
+
+
+def check() -> None:
+    """Raise `KeyboardInterrupt` if a Ctrl-C arrived since `stop_at_safe_points()` was entered."""
+    if _requested:
+        raise KeyboardInterrupt
+
+
+def _on_sigint(signum, frame) -> None:
+    global _requested
+    if _requested:
+        raise KeyboardInterrupt
+    _requested = True
+    print(
+        "selfexp: Ctrl-C: stopping at the end of this step (press Ctrl-C again to stop at once)",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+@contextmanager
+def stop_at_safe_points(*, then_exit: bool = False) -> Iterator[bool]:
+    """Defer the first Ctrl-C to the next `check()`; yields whether the deferral is in place.
+
+    It is in place only in the main thread and only where SIGINT has Python's default handler: a job
+    started in the background (SIGINT ignored) or under a handler of its owner's is left as it is.
+    `then_exit=True` is for an app that exits once interrupted: SIGINT is then ignored from the moment the
+    job has stopped, so a further Ctrl-C cannot break the interpreter's exit handlers half-way.
+    """
+    global _requested
+    installed = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    )
+    if installed:
+        _requested = False
+        signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        yield installed
+    except BaseException as exc:
+        if installed and then_exit and was_interrupted(exc):
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            installed = False
+        raise
+    finally:
+        if installed:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            _requested = False
+
+
+def was_interrupted(exc: BaseException) -> bool:
+    """Whether `exc` is a `KeyboardInterrupt`, or an error raised while one was being handled."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__context__
+    return False
