@@ -117,7 +117,7 @@ class BatchedMujocoEnv(EnvBase):
         try:
             self._setup_physics_and_maths(seed)
         except BaseException:
-            self._release_awake()
+            self._free_threads()  # a half-built env lets go of MuJoCo's pool and the spinners too
             raise
 
     def _setup_physics_and_maths(self, seed: int) -> None:
@@ -440,13 +440,14 @@ class BatchedMujocoEnv(EnvBase):
         self._rng = np.random.default_rng(seed)
 
     def close(self, *, raise_if_closed: bool = True) -> None:
+        self._free_threads()
+        super().close(raise_if_closed=raise_if_closed)
+
+    def _free_threads(self) -> None:
+        """Stop MuJoCo's thread pool and let go of the kept-awake cores (each once; safe on a half-built env)."""
         if getattr(self, "_pool", None) is not None:
             self._pool.__exit__(None, None, None)
             self._pool = None
-        self._release_awake()
-        super().close(raise_if_closed=raise_if_closed)
-
-    def _release_awake(self) -> None:
         if getattr(self, "_holds_awake", False):
             self._holds_awake = False
             awake.release()
