@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import signal
 import sys
 
 from selfexp.hardware.bus import SerialBus, ServoBus, SimulatedBus
@@ -13,6 +11,7 @@ from selfexp.hardware.config import Mode, ReplayAppConfig
 from selfexp.hardware.errors import HardwareError
 from selfexp.hardware.replay import LiveLine, StreamOptions, plan, stream, summary
 from selfexp.hardware.sim import chain_for_calibration
+from selfexp.hardware.stopping import DeferredStop
 from selfexp.hardware.tape import bundled_tape_path, load_tape
 
 log = logging.getLogger("selfexp.hardware")
@@ -27,19 +26,6 @@ def open_bus(cfg: ReplayAppConfig, calibration: Calibration) -> ServoBus:
         return SerialBus(cfg.port, cfg.baud, cfg.bus.timeout_s, cfg.bus.retries)
     chain = chain_for_calibration(calibration, cfg.sim.start_offset_counts, cfg.sim.seed)
     return SimulatedBus(chain, cfg.bus.timeout_s, cfg.bus.retries)
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    # a `kill` should unload the servos just like Ctrl-C does
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def play(cfg: ReplayAppConfig) -> int:
@@ -72,23 +58,28 @@ def play(cfg: ReplayAppConfig) -> int:
         )
     else:
         log.info(f"pre-flight: all {tape.num_frames} frames inside every window and step bound")
-    try:
-        bus = open_bus(cfg, calibration)
-    except HardwareError as exc:
-        log.error(f"refused: {exc}")
-        return REFUSED
-    log.info(f"bus {bus.port}: {len(calibration.servos)} servos, {rate_hz:g} Hz, move time {move_time_ms} ms")
-    with bus, _sigterm_as_interrupt():
-        result = stream(
-            bus,
-            calibration,
-            counts,
-            options,
-            cfg.safety,
-            cfg.feedback,
-            log=log.info,
-            live=LiveLine(sys.stdout, enabled=cfg.live),
+    # from here until torque off has been flushed, SIGINT and SIGTERM only ask for a stop between frames
+    with DeferredStop() as stop:
+        try:
+            bus = open_bus(cfg, calibration)
+        except HardwareError as exc:
+            log.error(f"refused: {exc}")
+            return REFUSED
+        log.info(
+            f"bus {bus.port}: {len(calibration.servos)} servos, {rate_hz:g} Hz, move time {move_time_ms} ms"
         )
+        with bus:
+            result = stream(
+                bus,
+                calibration,
+                counts,
+                options,
+                cfg.safety,
+                cfg.feedback,
+                log=log.info,
+                live=LiveLine(sys.stdout, enabled=cfg.live),
+                stop=stop,
+            )
     result.clamped_frames = report.clamped_frames
     (log.info if result.completed else log.error)(summary(result, calibration))
     if result.completed:

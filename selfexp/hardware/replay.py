@@ -1,4 +1,8 @@
-"""Streaming a tape to the servos: plan, pre-start checks, slow ramp, paced frames, torque off in `finally`."""
+"""Streaming a tape to the servos: plan, pre-start checks, slow ramp, paced frames, torque off in `finally`.
+
+SIGINT and SIGTERM only ask for a stop (`DeferredStop`), checked between frames, so no signal can cut the
+final torque off short.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from selfexp.hardware.calibration import Calibration
 from selfexp.hardware.config import FeedbackConfig, SafetyConfig
 from selfexp.hardware.errors import BusError, HardwareError, SafetyError
 from selfexp.hardware.safety import PreflightReport, SafetyGuard, preflight
+from selfexp.hardware.stopping import DeferredStop
 from selfexp.hardware.tape import Tape
 
 
@@ -129,8 +134,16 @@ def stream(
     *,
     log=print,
     live: LiveLine | None = None,
+    stop: DeferredStop | None = None,
 ) -> ReplayResult:
-    """Play planned counts on the bus; whatever happens, every servo gets torque off at the end."""
+    """Play planned counts on the bus; whatever happens, every servo gets torque off at the end.
+
+    `stop` is the caller's signal deferral (the app's covers opening the bus and exiting too); without one,
+    SIGINT and SIGTERM are deferred for the duration of this call.
+    """
+    if stop is None:
+        with DeferredStop() as own:
+            return stream(bus, calibration, counts, options, safety, feedback, log=log, live=live, stop=own)
     ids = calibration.ids
     cpr = {s.id: s.counts_per_rad for s in calibration.servos}
     live = live or LiveLine(enabled=False)
@@ -161,7 +174,7 @@ def stream(
     def settle() -> None:
         deadline = time.monotonic() + feedback.timeout_s
         error = read_error()
-        while error[0] > feedback.tolerance_counts:
+        while error[0] > feedback.tolerance_counts and not stop.requested:
             if time.monotonic() > deadline:
                 result.feedback_timeouts += 1
                 break
@@ -169,6 +182,8 @@ def stream(
         note(*error)
 
     try:
+        if stop.requested:
+            raise KeyboardInterrupt  # asked to stop before anything moved
         start = check_servos(bus, calibration, safety, log)
         guard = SafetyGuard(calibration, safety.max_step_counts, start)
         ramp_frames = ramp(
@@ -189,7 +204,9 @@ def stream(
             tape_k = k - len(ramp_frames)
             now = time.perf_counter()
             if next_t > now:
-                time.sleep(next_t - now)
+                stop.sleep(next_t - now)
+            if stop.requested:
+                break
             monitor = feedback.monitor_every > 0 and tape_k > 0 and tape_k % feedback.monitor_every == 0
             if monitor and not options.wait_feedback:
                 note(*read_error())
@@ -210,9 +227,10 @@ def stream(
             result.seconds = elapsed
             result.rate_hz = tape_k / elapsed if elapsed > 0 else 0.0
             live.update(_status(result, cpr))
-        result.completed = True
+        result.completed = not stop.requested
+        result.reason = stop.reason
     except KeyboardInterrupt:
-        result.reason = "interrupted (Ctrl-C)"
+        result.reason = stop.reason or "interrupted (Ctrl-C)"
     except HardwareError as exc:
         result.reason = str(exc)
     finally:
