@@ -10,6 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 from selfexp.analysis import AnalysisError, run_analysis
 from selfexp.analysis.config import register_configs
 from selfexp.rundir import RunDirError
+from selfexp.sweeps import app_argv
 
 register_configs()
 log = logging.getLogger("selfexp.analysis")
@@ -26,4 +27,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    sys.argv = app_argv(sys.argv)
     main()

@@ -10,19 +10,20 @@ from __future__ import annotations
 import sys
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from selfexp.hardware import app
-from selfexp.hardware.config import ReplayAppConfig  # registers `replay_schema`
+from selfexp.hardware import config  # noqa: F401  (registers `replay_schema`)
+from selfexp.sweeps import app_argv
 
 
 @hydra.main(config_path="../conf", config_name="replay", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    config: ReplayAppConfig = OmegaConf.to_object(cfg)
-    code = app.run(config)
+    code = app.main(cfg)
     if code:
         sys.exit(code)
 
 
 if __name__ == "__main__":
+    sys.argv = app_argv(sys.argv)
     main()

@@ -6,7 +6,7 @@ import hydra
 from omegaconf import DictConfig
 
 from selfexp.config import register_configs
-from selfexp.sweeps import expand_ranges
+from selfexp.sweeps import app_argv
 from selfexp.training.app import train
 
 register_configs()
@@ -18,5 +18,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    sys.argv = expand_ranges(sys.argv)
+    sys.argv = app_argv(sys.argv)
     main()

@@ -24,3 +24,45 @@ def expand_ranges(argv: Sequence[str], keys: Sequence[str] = RANGE_KEYS) -> list
         else:
             out.append(arg)
     return out
+
+
+def _hydra_flags() -> dict[str, tuple[str, ...] | None]:
+    """Hydra's own flags and what follows them: None = nothing, () = any one value, a tuple = one of those
+    or nothing (`--info [defaults]`); read from Hydra's parser so a new flag needs no edit here."""
+    from hydra._internal.utils import get_args_parser
+
+    flags: dict[str, tuple[str, ...] | None] = {}
+    for action in get_args_parser()._actions:
+        takes = None if action.nargs == 0 else tuple(action.choices or ()) if action.nargs == "?" else ()
+        flags.update(dict.fromkeys(action.option_strings, takes))
+    return flags
+
+
+def overrides_last(argv: Sequence[str]) -> list[str]:
+    """Move every override (a token that is neither a flag nor a flag's value) after Hydra's flags.
+
+    Hydra 1.3.8's argparse reads the overrides as one contiguous group, so `a=1 -m b=2` fails with
+    "unrecognized arguments: b=2" (fixed upstream after 1.3.8); `argv[0]` stays first.
+    """
+    known = _hydra_flags()
+    flags: list[str] = []
+    overrides: list[str] = []
+    rest = list(argv[1:])
+    i = 0
+    while i < len(rest):
+        tok = rest[i]
+        i += 1
+        if not tok.startswith("-"):  # overrides start with a key, `+`, `++` or `~`, never with `-`
+            overrides.append(tok)
+            continue
+        flags.append(tok)
+        takes = known.get(tok)  # `--flag=value` is one token: not in `known`, takes nothing more
+        if takes is not None and i < len(rest) and (not takes or rest[i] in takes):
+            flags.append(rest[i])
+            i += 1
+    return [*argv[:1], *flags, *overrides]
+
+
+def app_argv(argv: Sequence[str]) -> list[str]:
+    """The command line each app hands to Hydra: ranges expanded, overrides after the flags."""
+    return overrides_last(expand_ranges(argv))
