@@ -12,8 +12,7 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from selfexp.hardware import app
-from selfexp.hardware import config  # noqa: F401  (registers `replay_schema`)
+from selfexp.hardware import app  # its import registers the `replay_schema`
 from selfexp.sweeps import app_argv
 
 

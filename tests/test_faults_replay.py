@@ -64,3 +64,52 @@ def test_two_signals_back_to_back_still_unload_every_servo(tmp_path, first, seco
         assert reason.startswith("stopped by") and "SIGTERM" in reason, stdout
     assert f"torque off sent to servos {', '.join(map(str, CAL.ids))}" in stdout, stdout
     assert_safe_and_unloaded(chain)
+
+
+# every numeric key of the replay schema, out of range or of the wrong sign: (override, what the line says)
+BAD_VALUES = [
+    ("rate_hz=0", "rate_hz=0.0: must be > 0"),
+    ("rate_hz=-5", "rate_hz=-5.0: must be > 0"),
+    ("rate_hz=inf", "rate_hz=inf: must be > 0"),
+    ("move_time_ms=-1", "move_time_ms=-1: must be in 0..30000"),
+    ("ramp_s=-1", "ramp_s=-1.0: must be in 0..60"),
+    ("baud=0", "baud=0: must be >= 1"),
+    ("bus.timeout_s=0", "bus.timeout_s=0.0: must be > 0"),
+    ("bus.retries=-1", "bus.retries=-1: must be in 0..100"),
+    ("feedback.tolerance_counts=-3", "feedback.tolerance_counts=-3: must be in 0..1000"),
+    ("feedback.timeout_s=0", "feedback.timeout_s=0.0: must be > 0"),
+    ("feedback.monitor_every=-1", "feedback.monitor_every=-1: must be >= 0"),
+    ("safety.max_step_counts=0", "safety.max_step_counts=0: must be in 1..1000"),
+    ("safety.min_voltage_v=-1", "safety.min_voltage_v=-1.0: must be in 0..30"),
+    ("safety.max_temperature_c=500", "safety.max_temperature_c=500: must be in 0..100"),
+    ("sim.start_offset_counts=-1", "sim.start_offset_counts=-1: must be in 0..1000"),
+    ("sim.seed=-1", "sim.seed=-1: must be >= 0"),
+    ("record.steps=0", "record.steps=0: must be >= 1"),
+    ("record.seed=-1", "record.seed=-1: must be >= 0"),
+    ("+safety.max_stepcounts=3", "+safety.max_stepcounts=3: not a key of the replay app"),
+    ("+speed=2", "+speed=2: not a key of the replay app"),
+]
+
+
+def assert_one_line_refusal(out, expected: str) -> None:
+    assert out.returncode == 2, out.stdout + out.stderr
+    text = out.stdout + out.stderr
+    assert "Traceback" not in text, text
+    lines = [line for line in text.splitlines() if "refused" in line]
+    assert len(lines) == 1 and expected in lines[0], text
+
+
+@pytest.mark.parametrize(("override", "expected"), BAD_VALUES)
+def test_a_bad_value_is_refused_before_the_port_is_opened(tmp_path, override, expected):
+    with PtyServoChain(fake_chain()) as pty:
+        out = app(tmp_path, *files(tmp_path), f"port={pty.port}", override)
+        received = pty.chain.packets()
+    assert_one_line_refusal(out, expected)
+    assert received == []
+
+
+def test_a_bad_value_in_record_mode_writes_no_tape(tmp_path):
+    tape = tmp_path / "out.npz"
+    out = app(tmp_path, "mode=record", f"record.source={tmp_path}", f"tape={tape}", "record.steps=-4")
+    assert_one_line_refusal(out, "record.steps=-4: must be >= 1")
+    assert not tape.exists()

@@ -39,7 +39,10 @@ def synthetic_run(tmp_path: Path, robot: str = "quadruped", behaviors=("walk", "
         "action_dim": len(const.JOINT_NAMES),
     }
     manifest = rundir.new_manifest(
-        seed=0, robot=robot_info, network=spec, curriculum={"behaviors": list(behaviors)}
+        seed=0,
+        robot=robot_info,
+        network=spec,
+        curriculum={"name": "_".join(behaviors), "behaviors": list(behaviors), "cycles": 1},
     )
     torch.manual_seed(0)
     for index, behavior in enumerate(behaviors):

@@ -1,13 +1,15 @@
-"""The replay app behind hardware_replay/play.py: one call, `run(cfg)`, returning the process exit code."""
+"""The replay app behind hardware_replay/play.py: `main(cfg)` (or `run` with dataclasses) returns the exit code."""
 
 from __future__ import annotations
 
 import logging
 import sys
 
+from omegaconf import DictConfig, OmegaConf
+
 from selfexp.hardware.bus import SerialBus, ServoBus, SimulatedBus
 from selfexp.hardware.calibration import Calibration, bundled_calibration_path, load_calibration
-from selfexp.hardware.config import Mode, ReplayAppConfig
+from selfexp.hardware.config import Mode, ReplayAppConfig, unknown_keys
 from selfexp.hardware.errors import HardwareError
 from selfexp.hardware.replay import LiveLine, StreamOptions, plan, stream, summary
 from selfexp.hardware.sim import chain_for_calibration
@@ -98,6 +100,30 @@ def record(cfg: ReplayAppConfig) -> int:
         log.error(f"record failed: {exc}")
         return REFUSED
     return OK
+
+
+def to_replay_config(cfg: DictConfig) -> ReplayAppConfig:
+    """The composed config as dataclasses; ValueError (one line) for a key the schema lacks or a bad value."""
+    extra = unknown_keys(cfg, ReplayAppConfig)
+    if extra:
+        shown = ", ".join(f"+{k}={OmegaConf.select(cfg, k)}" for k in extra)
+        raise ValueError(f"{shown}: not a key of the replay app (its keys are in conf/replay.yaml)")
+    try:
+        out = OmegaConf.to_object(cfg)
+    except Exception as exc:  # omegaconf wraps the schema's ValueError in its own error type
+        raise ValueError(str(exc).strip().splitlines()[0]) from None
+    assert isinstance(out, ReplayAppConfig)
+    return out
+
+
+def main(cfg: DictConfig) -> int:
+    """hardware_replay/play.py's body: check every key and value, then run; returns the exit code."""
+    try:
+        config = to_replay_config(cfg)
+    except ValueError as exc:
+        log.error(f"refused: {exc}")
+        return REFUSED
+    return run(config)
 
 
 def run(cfg: ReplayAppConfig) -> int:

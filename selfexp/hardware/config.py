@@ -1,14 +1,42 @@
 """Typed schema of the replay app (`conf/replay.yaml`), registered in Hydra's ConfigStore as `replay_schema`.
 
-Library code receives these dataclasses (via ``OmegaConf.to_object``), never a DictConfig.
+Library code receives these dataclasses (via ``OmegaConf.to_object``), never a DictConfig. Every numeric
+key is checked in ``__post_init__`` (range and sign), so a bad value is refused with one line naming the key
+before a file is written or a port opened.
 """
 
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+import math
+import typing
+from dataclasses import dataclass, field, is_dataclass
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig
+
+# servo positions and move times the bus protocol can carry (selfexp.hardware.protocol)
+POSITION_MAX = 1000
+MOVE_TIME_MAX_MS = 30000
+
+
+def _require(key: str, value: object, ok: bool, allowed: str) -> None:
+    """A one-line error naming the key, the bad value and what is allowed."""
+    if not ok:
+        raise ValueError(f"{key}={value!r}: must be {allowed}")
+
+
+def _require_int(key: str, value: int, lo: int, hi: int | None = None) -> None:
+    if hi is None:
+        _require(key, value, value >= lo, f">= {lo}")
+    else:
+        _require(key, value, lo <= value <= hi, f"in {lo}..{hi}")
+
+
+def _require_positive(key: str, value: float, hi: float = math.inf, unit: str = "") -> None:
+    """0 < value <= hi (and finite): NaN and inf fail too."""
+    allowed = "> 0" if hi == math.inf else f"> 0 and <= {hi:g}"
+    _require(key, value, math.isfinite(value) and 0 < value <= hi, allowed + (f" ({unit})" if unit else ""))
 
 
 class Mode(enum.Enum):
@@ -34,6 +62,10 @@ class BusConfig:
     # how many times a read is re-sent before the servo counts as failed
     retries: int = 1
 
+    def __post_init__(self) -> None:
+        _require_positive("bus.timeout_s", self.timeout_s, 10.0, "seconds")
+        _require_int("bus.retries", self.retries, 0, 100)
+
 
 @dataclass
 class FeedbackConfig:
@@ -45,6 +77,11 @@ class FeedbackConfig:
     timeout_s: float = 0.25
     # without wait_feedback: read all positions every this many frames for the tracking error (0 = never)
     monitor_every: int = 10
+
+    def __post_init__(self) -> None:
+        _require_int("feedback.tolerance_counts", self.tolerance_counts, 0, POSITION_MAX)
+        _require_positive("feedback.timeout_s", self.timeout_s, 60.0, "seconds")
+        _require_int("feedback.monitor_every", self.monitor_every, 0)
 
 
 @dataclass
@@ -60,6 +97,12 @@ class SafetyConfig:
     # refuse to start when a servo is hotter (degrees C)
     max_temperature_c: int = 70
 
+    def __post_init__(self) -> None:
+        _require_int("safety.max_step_counts", self.max_step_counts, 1, POSITION_MAX)
+        v = self.min_voltage_v
+        _require("safety.min_voltage_v", v, math.isfinite(v) and 0 <= v <= 30, "in 0..30 (volts)")
+        _require_int("safety.max_temperature_c", self.max_temperature_c, 0, 100)
+
 
 @dataclass
 class SimConfig:
@@ -69,6 +112,10 @@ class SimConfig:
     start_offset_counts: int = 20
     # seed of those start offsets
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        _require_int("sim.start_offset_counts", self.start_offset_counts, 0, POSITION_MAX)
+        _require_int("sim.seed", self.seed, 0)
 
 
 @dataclass
@@ -85,6 +132,10 @@ class RecordConfig:
     seed: int = 0
     # the hardware robot whose joint ranges the recorded angles are checked against
     hardware_robot: str = "quadruped_hw"
+
+    def __post_init__(self) -> None:
+        _require_int("record.steps", self.steps, 1)
+        _require_int("record.seed", self.seed, 0)
 
 
 @dataclass
@@ -116,6 +167,30 @@ class ReplayAppConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
+
+    def __post_init__(self) -> None:
+        _require_int("baud", self.baud, 1)
+        if self.rate_hz is not None:
+            _require_positive(
+                "rate_hz", self.rate_hz, 1000.0, "frames per second, or null for the tape's rate"
+            )
+        if self.move_time_ms is not None:
+            _require_int("move_time_ms", self.move_time_ms, 0, MOVE_TIME_MAX_MS)
+        r = self.ramp_s
+        _require("ramp_s", r, math.isfinite(r) and 0 <= r <= 60, "in 0..60 (seconds)")
+
+
+def unknown_keys(cfg: DictConfig, schema: type, prefix: str = "") -> list[str]:
+    """Keys of a composed config that its dataclass schema does not define (added with Hydra's `+`)."""
+    types = typing.get_type_hints(schema)
+    out = []
+    for key in cfg.keys():
+        name = f"{prefix}{key}"
+        if key not in types:
+            out.append(name)
+        elif is_dataclass(types[key]) and isinstance(cfg[key], DictConfig):
+            out += unknown_keys(cfg[key], types[key], f"{name}.")
+    return out
 
 
 def register_configs() -> None:

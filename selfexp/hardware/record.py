@@ -133,8 +133,6 @@ def record(
     cfg: RecordConfig, out: str = "", *, rollout: Rollout = simulate, log=print
 ) -> tuple[Path, Tape, list[RangeExcursion]]:
     """Roll out a checkpoint, write its tape and report joints outside the hardware robot's ranges."""
-    if cfg.steps < 1:
-        raise RecordError(f"record.steps must be >= 1 (got {cfg.steps})")
     checkpoint, manifest = find_checkpoint(cfg.source, cfg.phase)
     joint_names = tuple(manifest["robot"]["joint_names"])
     hw_joints = robot_assets.constants(cfg.hardware_robot).JOINT_NAMES
