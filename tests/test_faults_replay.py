@@ -6,16 +6,19 @@ reached the wire; the refusal rows check the exit code (2), a one-line message a
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import time
 
+import numpy as np
 import pytest
-from hardware_fixtures import sine_tape
+from hardware_fixtures import JOINTS, sine_tape, write_calibration
 from test_replay_app import CAL, LOADED_MACHINE_TIMEOUT, app, assert_safe_and_unloaded, fake_chain, files
 
 from selfexp.hardware.protocol import Command
 from selfexp.hardware.sim import PtyServoChain
+from selfexp.hardware.tape import SCHEMA_VERSION
 
 # (first, second, gap between them in seconds): gaps around the 20 us of a forwarded Ctrl-C
 DOUBLE_SIGNALS = [
@@ -113,3 +116,21 @@ def test_a_bad_value_in_record_mode_writes_no_tape(tmp_path):
     out = app(tmp_path, "mode=record", f"record.source={tmp_path}", f"tape={tape}", "record.steps=-4")
     assert_one_line_refusal(out, "record.steps=-4: must be >= 1")
     assert not tape.exists()
+
+
+@pytest.mark.parametrize("angle", [1e300, -1e300])
+def test_a_huge_angle_is_refused_naming_the_joint_and_the_angle(tmp_path, angle):
+    q = sine_tape().q.copy()
+    q[7, 2] = angle
+    q[9, 0] = angle
+    path = tmp_path / "huge.npz"
+    np.savez(path, joint_names=np.array(JOINTS), dt=np.array(0.02), q=q,
+             meta=np.array(json.dumps({"schema_version": SCHEMA_VERSION})))  # fmt: skip
+    with PtyServoChain(fake_chain()) as pty:
+        out = app(tmp_path, f"tape={path}", f"calibration={write_calibration(tmp_path / 'cal.yaml', CAL)}",
+                  f"port={pty.port}")  # fmt: skip
+        received = pty.chain.packets()
+    assert_one_line_refusal(out, f"frame 7, joint c_ankle: angle {angle:g} rad is not a joint angle")
+    assert "2 such values in 2 frames" in out.stdout
+    assert "922337" not in out.stdout  # no overflowed count
+    assert received == []

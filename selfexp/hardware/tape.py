@@ -27,6 +27,9 @@ from selfexp.io import load_npz, save_npz
 SCHEMA_VERSION = 1
 TAPE_KIND = "selfexp-tape"
 KEYS = ("joint_names", "dt", "q", "meta")
+# largest |angle| (radians, ~16 turns) a tape may hold: anything beyond is a corrupt value, not a pose, and
+# converting it to servo counts would overflow (a count of -9223372036854775808 tells a user nothing)
+MAX_ABS_ANGLE_RAD = 100.0
 
 
 def bundled_tape_path() -> Path:
@@ -69,6 +72,14 @@ class Tape:
             raise TapeError(
                 f"{src}: frame {frame}, joint {names[col]}: angle is {q[frame, col]} "
                 f"({len(bad)} non-finite values in {len(np.unique(bad[:, 0]))} frames)"
+            )
+        huge = np.argwhere(np.abs(q) > MAX_ABS_ANGLE_RAD)
+        if len(huge):
+            frame, col = huge[0]
+            raise TapeError(
+                f"{src}: frame {frame}, joint {names[col]}: angle {q[frame, col]:g} rad is not a joint angle "
+                f"(allowed |q| <= {MAX_ABS_ANGLE_RAD:g} rad; {len(huge)} such values in "
+                f"{len(np.unique(huge[:, 0]))} frames)"
             )
         q.setflags(write=False)
         object.__setattr__(self, "q", q)
