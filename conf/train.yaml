@@ -1,16 +1,19 @@
 # The training app: python launch/train.py [group=option ...] [key=value ...]
 defaults:
   - train_schema
-  - robot: quadruped
   - behavior@behaviors.walk: walk
   - behavior@behaviors.wiggle: wiggle
   - behavior@behaviors.bob: bob
   - curriculum: walk_wiggle_bob
   - network: mlp
+  # after network: a robot's config may override it (Hydra expands later defaults first)
+  - robot: quadruped
   - sac: default
   - plateau: default
   - logger: wandb
   - profile: demo
+  # a robot's thresholds for a profile, e.g. robot_profile/hexapod_demo.yaml (after the profile, so they win)
+  - optional robot_profile: ${robot}_${profile}
   - override hydra/job_logging: selfexp
   - _self_
 

@@ -6,10 +6,12 @@ import hydra
 from omegaconf import DictConfig
 
 from selfexp.config import register_configs
+from selfexp.study import register_resolvers
 from selfexp.sweeps import app_argv
 from selfexp.training.app import train
 
 register_configs()
+register_resolvers()
 
 
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")

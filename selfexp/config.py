@@ -14,6 +14,7 @@ from selfexp.dashboard import LoggerConfig
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
 from selfexp.policy import ACTIVATIONS
 from selfexp.robots import TRAINABLE_ROBOTS
+from selfexp.study import StudyConfig
 
 CARRY_MODES = ("actor", "actor_critic")
 COMPILE_BACKENDS = ("auto", "inductor", "aot_eager")
@@ -229,6 +230,8 @@ class TrainConfig:
     runs_root: str = "runs"
     # torch device of the learner and the env's observation maths
     device: str = "cpu"
+    # the study a preset (+experiment=NAME) ran this job for; null outside a study
+    study: StudyConfig | None = None
 
     def __post_init__(self) -> None:
         missing = sorted(set(self.curriculum.behaviors) - set(self.behaviors))

@@ -81,3 +81,18 @@ def test_analysis_and_replay_take_overrides_on_both_sides_of_multirun(smoke_run,
         "hardware_replay/play.py", "ramp_s=0.1", "-m", "sim.seed=0,1", "rate_hz=100", cwd=tmp_path
     )
     assert (played.stderr + played.stdout).count("completed: 150/150 frames") == 2
+
+
+def test_demo_study_launches_every_job_into_the_study_layout(tmp_path):
+    """`python launch/train.py -m +experiment=quadruped_demo_study` (two jobs side by side with local_cores)."""
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    run_app("launch/train.py", "-m", "+experiment=quadruped_demo_study", "hydra/launcher=local_cores", *SMOKE,
+            cwd=tmp_path)  # fmt: skip
+    study = tmp_path / "runs" / "studies" / "quadruped_demo_study"
+    manifests = {p.parent.relative_to(study).as_posix(): json.loads(p.read_text())
+                 for p in study.glob("*/*/manifest.json")}  # fmt: skip
+    assert sorted(manifests) == ["walk_only/seed_0", "walk_wiggle_bob/seed_0"]
+    for where, m in manifests.items():
+        assert m["status"] == "finished" and f"{m['curriculum']['name']}/seed_{m['seed']}" == where
+    assert manifests["walk_only/seed_0"]["curriculum"]["control"] is True
+    assert manifests["walk_wiggle_bob/seed_0"]["curriculum"]["control"] is False

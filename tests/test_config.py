@@ -10,9 +10,11 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from selfexp.config import TrainConfig, register_configs
+from selfexp.study import register_resolvers
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 register_configs()
+register_resolvers()
 
 
 def _compose(*overrides: str) -> TrainConfig:
@@ -29,7 +31,7 @@ def _options(group: str) -> list[str]:
     "override",
     [
         f"{g}={o}"
-        for g in ("robot", "curriculum", "network", "sac", "plateau", "logger", "profile")
+        for g in ("robot", "curriculum", "network", "sac", "plateau", "logger", "profile", "robot_profile")
         for o in _options(g)
     ],
 )
@@ -74,3 +76,74 @@ def test_shipped_launcher_configs_compose(launcher, plugin):
     with initialize_config_dir(str(CONF), version_base="1.3"):
         cfg = compose("train", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
     assert plugin in cfg.hydra.launcher._target_
+
+
+def test_every_robot_profile_specialisation_names_a_robot_and_a_profile():
+    # train.yaml selects robot_profile/<robot>_<profile>.yaml: a misnamed file would silently never apply
+    pairs = {f"{r}_{p}" for r in _options("robot") for p in _options("profile")}
+    assert set(_options("robot_profile")) <= pairs
+
+
+def test_the_hexapod_brings_its_own_network_and_demo_thresholds():
+    tc = _compose("robot=hexapod", "curriculum=walk_wiggle_bob")
+    assert (tc.network.depth, tc.network.width) == (2, 250)
+    quadruped = _compose().plateau
+    for b in ("walk", "wiggle", "bob"):
+        assert tc.plateau.pass_return_for(b) != quadruped.pass_return_for(b)
+    # the command line still wins over the robot's choices
+    assert _compose("robot=hexapod", "network=mlp").network.width == 150
+    assert (
+        _compose("robot=hexapod", "plateau.pass_return_by_behavior.walk=50").plateau.pass_return_for("walk")
+        == 50
+    )
+
+
+def _compose_hydra(*overrides: str):
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        return compose("train", overrides=list(overrides), return_hydra_config=True)
+
+
+@pytest.mark.parametrize("name", _options("experiment"))
+def test_every_study_preset_composes_and_sweeps_its_own_conditions_and_seeds(name):
+    tc = _compose(f"+experiment={name}")
+    study = tc.study
+    assert study.name == name and study.robot == tc.robot.name, (
+        "the study's robot restates the preset's default"
+    )
+    continual = _compose(f"curriculum={study.continual}").curriculum
+    assert not continual.is_control
+    for c in study.controls:
+        cur = _compose(f"curriculum={c}").curriculum
+        assert cur.is_control and len(cur.behaviors) == len(continual.behaviors), c
+    cfg = _compose_hydra(f"+experiment={name}")
+    params = cfg.hydra.sweeper.params
+    assert params.curriculum.split(",") == study.curricula
+    assert [int(s) for s in params.seed.split(",")] == study.seeds
+    assert cfg.hydra.sweep.dir == f"runs/studies/{name}"
+
+
+def test_study_presets_size_and_settings():
+    demo = _compose("+experiment=quadruped_demo_study")
+    assert demo.profile.name == "demo" and demo.study.seeds == [0] and demo.study.controls == ["walk_only"]
+    overnight = _compose("+experiment=quadruped_study")
+    assert overnight.profile.name == "overnight" and overnight.profile.cycles == 6
+    assert len(overnight.study.seeds) >= 3
+    hexapod = _compose("+experiment=hexapod_study")
+    assert hexapod.network.width == 250 and hexapod.study.tau == 0.55
+    paper = _compose("+experiment=paper_study")
+    assert paper.profile.name == "paper" and len(paper.study.seeds) == 10
+    # the command line still wins over a preset
+    assert _compose("+experiment=quadruped_study", "profile=smoke").profile.name == "smoke"
+
+
+def test_a_bad_study_block_fails_with_one_line_naming_the_key():
+    with pytest.raises(ValueError, match=r"study.controls=\['walk_wiggle_bob'\]"):
+        _compose("+experiment=quadruped_demo_study", "study.controls=[walk_wiggle_bob]")
+    with pytest.raises(ConfigCompositionException):
+        _compose("+experiment=quadruped_demo_study", "study.seed=[1]")
+
+
+def test_study_preset_composes_with_the_local_cores_launcher():
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    cfg = _compose_hydra("+experiment=quadruped_demo_study", "hydra/launcher=local_cores")
+    assert "hydra_joblib_launcher" in cfg.hydra.launcher._target_ and cfg.study.name == "quadruped_demo_study"
