@@ -4,6 +4,7 @@ defaults:
   - variant: paper
   - logger: wandb
   - override hydra/job_logging: selfexp
+  - override hydra/help: analysis
   - _self_
 
 # where the training app writes runs; analysis outputs go to <runs_root>/analysis/

@@ -2,6 +2,7 @@
 # Schema: selfexp/hardware/config.py (ReplayAppConfig); a misspelt key fails at start-up.
 defaults:
   - replay_schema
+  - override hydra/help: replay
   - _self_
 
 # play (default) or record

@@ -15,6 +15,7 @@ defaults:
   # a robot's thresholds for a profile, e.g. robot_profile/hexapod_demo.yaml (after the profile, so they win)
   - optional robot_profile: ${robot}_${profile}
   - override hydra/job_logging: selfexp
+  - override hydra/help: train
   - _self_
 
 seed: 0

@@ -1,4 +1,4 @@
-"""Command-line sugar for Hydra sweeps: `seed=0-9` means the inclusive range 0..9."""
+"""The apps' command line: `seed=0-9` ranges, overrides on both sides of `-m`, and the groups their --help lists."""
 
 from __future__ import annotations
 
@@ -63,6 +63,27 @@ def overrides_last(argv: Sequence[str]) -> list[str]:
     return [*argv[:1], *flags, *overrides]
 
 
+HELP_GROUPS_RESOLVER = "selfexp.groups"
+
+
+def group_options(*groups: str) -> str:
+    """`group: option, option` per group, as Hydra's own help lists them, without the `*_schema` entries that
+    the ConfigStore adds: `${selfexp.groups:robot,curriculum}` in a conf/hydra/help template."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    loader = GlobalHydra.instance().config_loader()
+    lines = []
+    for group in groups:
+        options = [o for o in loader.get_group_options(group) if not o.endswith("_schema")]
+        lines.append(f"  {group}: {', '.join(sorted(options))}")
+    return "\n".join(lines)
+
+
 def app_argv(argv: Sequence[str]) -> list[str]:
-    """The command line each app hands to Hydra: ranges expanded, overrides after the flags."""
+    """The command line each app hands to Hydra: ranges expanded, overrides after the flags; registers the
+    resolver its --help template uses."""
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver(HELP_GROUPS_RESOLVER):
+        OmegaConf.register_new_resolver(HELP_GROUPS_RESOLVER, group_options)
     return overrides_last(expand_ranges(argv))

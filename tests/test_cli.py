@@ -48,6 +48,7 @@ def test_design_card_lines_verbatim_train_analyse_and_replay(tmp_path):
     assert sorted(m["seed"] for _, m in runs) == list(range(10)), [p.name for p, _ in runs]
     for _, m in runs:
         assert m["status"] == "finished" and m["robot"]["name"] == "hexapod"
+        assert m["network"]["width"] == 250, "robot=hexapod brings the hexapod network"
         assert [p["behavior"] for p in m["phases"]] == ["walk", "wiggle", "bob"]
 
     tic = time.perf_counter()
@@ -96,3 +97,27 @@ def test_demo_study_launches_every_job_into_the_study_layout(tmp_path):
         assert m["status"] == "finished" and f"{m['curriculum']['name']}/seed_{m['seed']}" == where
     assert manifests["walk_only/seed_0"]["curriculum"]["control"] is True
     assert manifests["walk_wiggle_bob/seed_0"]["curriculum"]["control"] is False
+
+
+@pytest.mark.parametrize(
+    ("script", "says", "groups", "not_listed"),
+    [
+        ("launch/train.py", "train one SAC policy",
+         ["robot: hexapod, quadruped", "curriculum: bob_only, walk_only, walk_wiggle_bob, wiggle_only",
+          "profile: demo, overnight, paper, smoke",
+          "experiment: hexapod_study, paper_study, quadruped_demo_study, quadruped_study"], ["variant:"]),
+        ("analysis/run.py", "self subnetwork", ["variant: authors_code, paper", "logger: csv, none, wandb"],
+         ["robot:", "curriculum:", "profile:"]),
+        ("hardware_replay/play.py", "bus servos", ["mode=play"], ["robot:", "curriculum:", "profile:", "logger:"]),
+    ],
+)  # fmt: skip
+def test_help_says_what_the_app_does_and_lists_its_own_groups_only(
+    tmp_path, script, says, groups, not_listed
+):
+    out = run_app(script, "--help", cwd=tmp_path).stdout
+    assert says in out and "Keys changed most" in out
+    for line in groups:
+        assert line in out, line
+    assert "_schema" not in out
+    for line in not_listed:
+        assert line not in out, line
