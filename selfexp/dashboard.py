@@ -107,15 +107,30 @@ def log_metrics(logger, metrics: Mapping[str, float], step: int) -> None:
         logger.log_scalar(k, float(v), step=step)
 
 
+def log_summary(logger, metrics: Mapping[str, float]) -> None:
+    """Final values of a job: W&B's run summary (no step, so nothing is dropped); the CSV logger logs them at step 0."""
+    if logger is None:
+        return
+    exp = getattr(logger, "experiment", None)
+    if _is_wandb_run(exp):
+        exp.summary.update({k: float(v) for k, v in metrics.items()})
+    else:
+        log_metrics(logger, metrics, step=0)
+
+
 def log_images(logger, images: Mapping[str, str | os.PathLike], step: int | None = None) -> None:
-    """Log image files (PNG) to W&B; the CSV logger has no images, so it records their paths."""
+    """Log image files (PNG) to W&B at its current step; the CSV logger has no images, so it records their paths.
+
+    W&B drops a row whose explicit step is below one already logged ("Tried to log to step ..."), and every
+    scalar logged through TorchRL advances W&B's own step, so images never pass a step of their own to W&B.
+    """
     if logger is None:
         return
     exp = getattr(logger, "experiment", None)
     if _is_wandb_run(exp):
         import wandb
 
-        exp.log({k: wandb.Image(str(v)) for k, v in images.items()}, step=step)
+        exp.log({k: wandb.Image(str(v)) for k, v in images.items()})
     elif hasattr(logger, "log_str"):
         for k, v in images.items():
             logger.log_str(k, str(v), step=step or 0)

@@ -22,6 +22,8 @@ from selfexp.dashboard import LoggerConfig
 REPO = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIGURES = [
+    "comparison_cycles",
+    "comparison_delta",
     "fig2_alluvial",
     "fig3_coactivation",
     "fig4_cycles",
@@ -94,8 +96,10 @@ def test_every_output_is_written_and_well_formed(analysed):
     assert cont["n"] == 5 and ctrl["n"] == 7
     assert cont["mean"] > 10 and math.isfinite(cont["log10_p"]) and cont["bootstrap"]["low"] > 0
     assert abs(ctrl["mean"]) < cont["mean"] / 2
-    welch = stats["main"]["continual_vs_control"]["all"]["transitions"]
-    assert welch["diff"] > 0 and welch["log10_p"] < -2
+    # one run per condition: the run-level comparison says it cannot test, and still reports the difference
+    test = stats["comparison"]["scopes"]["all"]["tests"]["walk_wiggle_bob - walk_only"]
+    assert test["n_a"] == test["n_b"] == 1 and test["diff"] > 10
+    assert "too few runs to test" in test["verdict"]
     assert set(stats["timing_s"]) >= {"states", "activations", "zscore_coactivation", "matching", "figures"}
     ckpt_rows = list(csv.DictReader((out / "checkpoints.csv").open()))
     assert len(ckpt_rows) == 2 * 9 * 2 * 3  # runs x checkpoints x layers x tau
@@ -159,7 +163,7 @@ def test_nothing_is_written_when_an_input_is_bad(two_conditions, tmp_path):
     cfg = AnalysisConfig(runs=[str(run)], num_states=500, logger=LoggerConfig(backend="none"), progress=False)
     with pytest.raises(AnalysisError, match="p004_c01_wiggle_a0: corrupt checkpoint"):
         run_analysis(cfg, tmp_path / "out")
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [".selfexp-analysis"]
+    assert not (tmp_path / "out").exists()  # inputs are checked first, outputs created last
 
 
 def test_hydra_app_runs_a_tau_multirun_and_gathers_s1_s2(two_conditions, tmp_path):
@@ -223,7 +227,7 @@ def test_app_on_training_smoke_run(smoke_run, tmp_path):
     assert stats["robot"] and stats["runs"][0]["checkpoints"] >= 2
     # the analysis folder keeps what the app said
     assert f"analysis: wrote {out / 'report.html'}" in (out / "run.log").read_text()
-    for name in FIGURES[:5]:
+    for name in FIGURES[:7]:
         assert (out / "figures" / f"{name}.png").read_bytes()[:8] == PNG_MAGIC
     for r in csv.DictReader((out / "checkpoints.csv").open()):
         assert int(r["alive"]) + int(r["dead"]) == int(r["units"])

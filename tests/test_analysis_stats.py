@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from selfexp.analysis.comparison import welch_runs
 from selfexp.analysis.stats import (
     bootstrap_mean,
     delta_tests,
     one_sided_lower_bound,
     summarize,
     two_sided_interval,
-    welch_test,
     ztest_from_summary,
 )
 
@@ -78,19 +78,21 @@ def test_summary_of_known_values():
     assert summarize([])["n"] == 0
 
 
-def test_welch_matches_the_hand_formula():
+def test_welch_on_run_means_matches_the_hand_formula():
     a, b = [5.0, 6.0, 7.0, 8.0], [1.0, 3.0, 2.0]
     va, vb = np.var(a, ddof=1) / 4, np.var(b, ddof=1) / 3
     t = (6.5 - 2.0) / math.sqrt(va + vb)
     df = (va + vb) ** 2 / (va**2 / 3 + vb**2 / 2)
-    w = welch_test(a, b)
+    w = welch_runs(a, b, 0.95)
     assert w["diff"] == pytest.approx(4.5)
     assert w["t"] == pytest.approx(t) and w["df"] == pytest.approx(df)
     from scipy import stats
 
-    assert 10 ** w["log10_p"] == pytest.approx(stats.t.sf(t, df), rel=1e-9)
-    assert w["lcb"] == pytest.approx(4.5 - stats.t.ppf(0.99, df) * math.sqrt(va + vb))
-    assert math.isnan(welch_test([1.0], [2.0, 3.0])["t"])
+    assert w["p"] == pytest.approx(2 * stats.t.sf(t, df), rel=1e-9)
+    half = stats.t.ppf(0.975, df) * math.sqrt(va + vb)
+    assert (w["low"], w["high"]) == (pytest.approx(4.5 - half), pytest.approx(4.5 + half))
+    assert math.isnan(welch_runs([1.0], [2.0, 3.0], 0.95)["p"])
+    assert math.isnan(welch_runs([1.0, 1.0], [2.0, 2.0], 0.95)["p"])  # no spread: nothing to test
 
 
 def test_bootstrap_interval_is_seeded_and_brackets_the_mean():

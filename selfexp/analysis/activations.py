@@ -34,9 +34,18 @@ class LayerState:
 def load_policy(ckpt: rundir.Checkpoint, manifest: Mapping) -> PolicyNet:
     """Rebuild a checkpoint's actor, turning any unreadable or mismatched file into one clear error."""
     try:
-        return rundir.load_actor(ckpt.path, manifest)
+        net = rundir.load_actor(ckpt.path, manifest)
     except (rundir.RunDirError, ValueError, FileNotFoundError, OSError, KeyError) as exc:
         raise AnalysisError(f"{ckpt.path}: corrupt checkpoint, the actor cannot be loaded ({exc})") from None
+    # NaN/Inf weights would otherwise surface later as "every unit is dead"
+    for name, tensor in net.state_dict().items():
+        bad = int((~torch.isfinite(tensor)).sum())
+        if bad:
+            raise AnalysisError(
+                f"{ckpt.path}: non-finite weights, tensor {name} holds {bad} NaN/Inf value(s) of {tensor.numel()}; "
+                "this checkpoint cannot be analysed (a diverged phase; leave its run out of runs=[...])"
+            )
+    return net
 
 
 def layer_activations(net: PolicyNet, states: torch.Tensor, layers: Sequence[int]) -> dict[int, torch.Tensor]:

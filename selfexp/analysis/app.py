@@ -12,10 +12,12 @@ from pathlib import Path
 
 import yaml
 
-from selfexp import dashboard
+from selfexp import dashboard, interrupt
 from selfexp.analysis import figures as F
+from selfexp.analysis.comparison import compare_conditions, table_rows, terminal_summary
 from selfexp.analysis.config import AnalysisConfig, validate
 from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover
+from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.pipeline import (
     ALL_LAYERS,
     Structure,
@@ -25,7 +27,7 @@ from selfexp.analysis.pipeline import (
     labels_for_tau,
     transition_rows,
 )
-from selfexp.analysis.report import FigureEntry, build_report, html_table
+from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
 from selfexp.analysis.summary import delta_statistics, tau_summary_rows
 from selfexp.analysis.tables import csv_bytes, jsonable
 from selfexp.analysis.timing import StageTimer
@@ -40,6 +42,11 @@ FIGURES_DIR = "figures"
 STATS_SCHEMA = "selfexp-analysis/1"
 
 CAPTIONS = {
+    "comparison_cycles": "Continual and every control together: self persistence, task persistence and self size "
+    "across cycles per hidden layer; line = median across runs of each run's per-cycle mean, band = IQR across runs "
+    "(paper Fig. 4 with the S2 baselines).",
+    "comparison_delta": "Δ = C_task - C_self per condition: one dot per run (its mean over post-stabilisation "
+    "transitions), square = mean of the runs with its confidence interval; runs are the independent units.",
     "fig2_alluvial": "Matched neuron families between successive policies, grouped by source and target subnetwork; "
     "purple = self, band width = number of families, opacity = mean persistence (paper Fig. 2).",
     "fig3_coactivation": "Reordered |co-activation| of one checkpoint per condition with block boundaries (white = "
@@ -64,6 +71,8 @@ class AnalysisResult:
     stats: dict
     files: list[Path] = field(default_factory=list)
     timing: dict[str, float] = field(default_factory=dict)
+    # per condition and layer: self size, persistence, Δ, then the verdicts (for the terminal)
+    summary: str = ""
 
 
 def scopes_of(structure: Structure) -> list[str]:
@@ -118,40 +127,25 @@ def _stats_rows(stats: dict) -> list[dict]:
     return rows
 
 
-def _welch_rows(stats: dict) -> list[dict]:
-    rows = []
-    for scope, tests in stats["continual_vs_control"].items():
-        for unit, w in tests.items():
-            rows.append(
-                {
-                    "layer": scope,
-                    "unit": unit,
-                    "n continual": w["n_a"],
-                    "n control": w["n_b"],
-                    "diff": w["diff"],
-                    "t": w["t"],
-                    "df": w["df"],
-                    "log10 p": w["log10_p"],
-                    "LCB": w["lcb"],
-                }
-            )
-    return rows
-
-
 def render_figures(
     structure: Structure,
     labels: dict,
     ckpt_rows: list[dict],
     trans_rows: list[dict],
     tau_rows: list[dict],
+    comparison: dict,
     *,
     tau: float,
     min_source_cycle: int,
     sweep: bool,
 ) -> list[FigureEntry]:
-    """Draw every figure of the job to PNG bytes (nothing is written yet)."""
+    """Draw every figure of the job to PNG bytes (nothing is written yet); the comparison comes first."""
     orders = display_orders(structure, labels, tau)
     figs = {
+        "comparison_cycles": F.fig_comparison(
+            structure, ckpt_rows, comparison["conditions"], min_source_cycle
+        ),
+        "comparison_delta": F.fig_comparison_delta(comparison),
         "fig2_alluvial": F.fig_alluvial(structure, labels, min_source_cycle),
         "fig3_coactivation": F.fig_coactivation(structure, labels, orders, min_source_cycle),
         "fig4_cycles": F.fig_cycles(structure, ckpt_rows, min_source_cycle),
@@ -181,7 +175,6 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
     """Analyse the configured runs and write tables, stats.json, figures and report.html to `output_dir`."""
     validate(cfg)
     out = Path(output_dir)
-    mark_output_dir(out)
     timer = StageTimer()
     with timer.stage("discovery"):
         runs = discover(list(cfg.runs), cfg.runs_root)
@@ -233,6 +226,15 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         if math.isclose(tau, cfg.tau):
             main = {"labels": labels, "ckpt_rows": c_rows, "trans_rows": t_rows, "stats": by_tau[f"{tau:g}"]}
 
+    with timer.stage("statistics"):
+        comparison = compare_conditions(
+            runs,
+            main["ckpt_rows"],
+            main["trans_rows"],
+            scopes=scopes,
+            min_source_cycle=cfg.min_source_cycle,
+            level=cfg.comparison_level,
+        )
     with timer.stage("figures"):
         figures = render_figures(
             structure,
@@ -240,6 +242,7 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
             main["ckpt_rows"],
             main["trans_rows"],
             tau_rows,
+            comparison,
             tau=cfg.tau,
             min_source_cycle=cfg.min_source_cycle,
             sweep=len(cfg.taus) > 1,
@@ -259,6 +262,7 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         "min_source_cycle": cfg.min_source_cycle,
         "seed": cfg.seed,
         "runs": run_rows,
+        "comparison": comparison,
         "main": main["stats"],
         "by_tau": by_tau,
         "tau_summary": tau_rows,
@@ -268,13 +272,20 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         stats["timing_s"] = dict(timer.seconds)
         html_text = _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer)
 
+    interrupt.check()  # a Ctrl-C that arrived during the figures stops here, before anything is written
     with timer.stage("write"):
         files = _write_outputs(out, stats, all_ckpt_rows, all_trans_rows, tau_rows, figures, html_text)
     with timer.stage("dashboard"):
         _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer)
     stats["timing_s"] = dict(timer.seconds)
     atomic_write_json(out / STATS_FILE, jsonable(stats))
-    return AnalysisResult(output_dir=out, stats=stats, files=files, timing=dict(timer.seconds))
+    return AnalysisResult(
+        output_dir=out,
+        stats=stats,
+        files=files,
+        timing=dict(timer.seconds),
+        summary=terminal_summary(comparison),
+    )
 
 
 def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer) -> str:
@@ -291,18 +302,34 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
         intro.append(
             f"Note: the pool holds fewer states than T = {structure.num_states}, so states were drawn with replacement."
         )
+    comparison = stats["comparison"]
+    cond_rows, test_rows = table_rows(comparison)
+    lead_figs = [f for f in figures if f.name.startswith("comparison_")]
+    lead = [
+        "<h2>Continual versus controls (runs are the independent units)</h2>",
+        verdict_list(comparison["verdicts"]),
+        *lead_figs,
+        f"<p>Per condition: means over runs of each run's post-stabilisation values (cycle ≥ {cfg.min_source_cycle}); "
+        f"Δ with a {100 * cfg.comparison_level:g}% t-interval over runs.</p>",
+        html_table(list(cond_rows[0]), cond_rows) if cond_rows else "",
+        "<p>Continual − control: Welch's t-test on run means (SciPy <code>ttest_ind(equal_var=False)</code>), "
+        f"two-sided, with its {100 * cfg.comparison_level:g}% confidence interval.</p>",
+        html_table(list(test_rows[0]), test_rows)
+        if test_rows
+        else "<p>No continual-control pair to test.</p>",
+    ]
     ckpt_cols = list(main["ckpt_rows"][0]) if main["ckpt_rows"] else []
     trans_cols = list(main["trans_rows"][0]) if main["trans_rows"] else []
     sections = [
         ("Runs", html_table(list(stats["runs"][0]), stats["runs"])),
         (
-            f"Δ statistics at τ = {cfg.tau:g} (percentage points)",
-            html_table(list(_stats_rows(main["stats"])[0]), _stats_rows(main["stats"])),
+            f"The paper's descriptive test (§S6): Δ over transitions at τ = {cfg.tau:g} (percentage points)",
+            '<p class="note">These z-tests treat every transition as independent; the transitions of one run share '
+            "its weights, so their p-values describe the runs analysed and are not evidence for a condition. "
+            "The comparison above rests on run-level statistics.</p>"
+            + html_table(list(_stats_rows(main["stats"])[0]), _stats_rows(main["stats"])),
         ),
     ]
-    welch = _welch_rows(main["stats"])
-    if welch:
-        sections.append(("Continual versus control (Welch, one-sided)", html_table(list(welch[0]), welch)))
     if len(cfg.taus) > 1:
         sections.append(("τ sensitivity", html_table(list(tau_rows[0]), tau_rows)))
     sections += [
@@ -327,13 +354,24 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
         title=f"selfexp analysis: {stats['robot']}, τ = {cfg.tau:g}",
         intro=intro,
         sections=sections,
-        figures=figures,
+        figures=[f for f in figures if f not in lead_figs],
         config_yaml=config_yaml,
+        lead=lead,
     )
 
 
 def _write_outputs(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text) -> list[Path]:
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        return _write_files(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text)
+    except OSError as exc:
+        raise AnalysisError(
+            f"cannot write the analysis outputs to {out} ({exc.strerror or exc}); "
+            "point hydra.run.dir (or runs_root) to a writable folder"
+        ) from None
+
+
+def _write_files(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text) -> list[Path]:
+    mark_output_dir(out)
     files = []
     for name, data in [
         (CHECKPOINT_TABLE, csv_bytes(ckpt_rows)),
@@ -368,7 +406,7 @@ def _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer) -> None:
                     if math.isfinite(r[key]):
                         metrics[f"{prefix}/{key}"] = r[key]
             dashboard.log_metrics(logger, metrics, step=k)
-        final = len(stats["taus"])
+        # the job's results are final values, not a series: W&B's run summary holds every one of them
         metrics = {f"time/{k}": v for k, v in timer.seconds.items()}
         for cond, scopes in main["stats"]["conditions"].items():
             for scope, s in scopes.items():
@@ -376,16 +414,31 @@ def _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer) -> None:
                     v = s[key]
                     if isinstance(v, int | float) and math.isfinite(v):
                         metrics[f"analysis/{cond}/{scope}/delta_{key}"] = v
-        dashboard.log_metrics(logger, metrics, step=final)
+        for scope, sc in stats["comparison"]["scopes"].items():
+            for cond, s in sc["summary"].items():
+                for key, v in s.items():
+                    if math.isfinite(v["mean"]):
+                        metrics[f"comparison/{scope}/{cond}/{key}"] = v["mean"]
+            for name, t in sc["tests"].items():
+                for key in ("diff", "low", "high", "p"):
+                    if math.isfinite(t[key]):
+                        metrics[f"comparison/{scope}/{name.replace(' ', '')}/{key}"] = t[key]
+        dashboard.log_summary(logger, metrics)
         dashboard.log_images(
-            logger, {f"figures/{f.name}": out / FIGURES_DIR / f"{f.name}.png" for f in figures}, step=final
+            logger, {f"figures/{f.name}": out / FIGURES_DIR / f"{f.name}.png" for f in figures}
         )
         srows = _stats_rows(main["stats"])
         if srows:
             dashboard.log_table(
                 logger, "tables/delta_statistics", list(srows[0]), [list(r.values()) for r in srows]
             )
+        cond_rows, test_rows = table_rows(stats["comparison"])
+        dashboard.log_table(
+            logger, "tables/verdicts", ["verdict"], [[v] for v in stats["comparison"]["verdicts"]]
+        )
         for name, rows in (
+            ("tables/comparison_conditions", cond_rows),
+            ("tables/comparison_tests", test_rows),
             ("tables/checkpoints", main["ckpt_rows"]),
             ("tables/transitions", main["trans_rows"]),
         ):

@@ -1,4 +1,4 @@
-"""Hydra callback of the analysis app: after a `-m tau=...` multirun, gather the jobs into S1/S2."""
+"""Hydra callbacks of the analysis app: a writable output folder first; after a `-m tau=...` multirun, S1/S2."""
 
 from __future__ import annotations
 
@@ -8,6 +8,29 @@ from typing import Any
 from hydra.experimental.callback import Callback
 
 from selfexp.analysis.sweep import write_tau_sweep
+
+
+def _require_writable(folder: str) -> None:
+    # Hydra makes the job's folder itself and reports a failure with a traceback; this says it in one line
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SystemExit(
+            f"analysis: cannot create the output folder {folder} ({exc.strerror or exc}); "
+            "point hydra.run.dir (or runs_root) to a writable folder"
+        ) from None
+
+
+class OutputFolderCallback(Callback):
+    """Before any job starts, check that its output folder can be created (one line if not)."""
+
+    def on_run_start(self, config: Any, **kwargs: Any) -> None:
+        """Hydra hook: the single job's folder."""
+        _require_writable(str(config.hydra.run.dir))
+
+    def on_multirun_start(self, config: Any, **kwargs: Any) -> None:
+        """Hydra hook: the sweep's folder."""
+        _require_writable(str(config.hydra.sweep.dir))
 
 
 class TauSweepCallback(Callback):

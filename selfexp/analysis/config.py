@@ -39,6 +39,9 @@ class AnalysisConfig:
     runs_root: str = "runs"
     # run directories or sweep folders to analyse together; empty = the newest sweep or run under runs_root
     runs: list[str] = field(default_factory=list)
+    # a study preset (conf/experiment/<name>.yaml, `+experiment=NAME` on the command line): analyse every run under
+    # <runs_root>/studies/<name>/ at the study's tau and min_source_cycle, unless the command line sets them
+    study: str | None = None
     # co-activation threshold: units i, j are linked when |R_ij| >= tau
     tau: float = 0.7
     # extra tau values analysed in the same job for the sensitivity figures S1/S2 (tau itself is always included)
@@ -60,6 +63,8 @@ class AnalysisConfig:
     benchmark: float = 15.0
     # confidence of the one-sided lower bound and of the bootstrap interval
     confidence: float = 0.99
+    # confidence of the continual - control interval over runs; the verdict calls p < 1 - this a separation
+    comparison_level: float = 0.95
     # bootstrap resamples of the mean Δ (0 switches the bootstrap off)
     bootstrap_resamples: int = 10_000
     # torch device for activations and the T-long matrix products (`cpu`, `cuda`)
@@ -84,12 +89,23 @@ def validate(cfg: AnalysisConfig) -> None:
             raise AnalysisError(
                 f"tau={t!r} is outside (0, 1]: the threshold is on |cosine| and must be in (0, 1]"
             )
+    if cfg.seed < 0:
+        raise AnalysisError(f"seed={cfg.seed} must be >= 0")
+    if cfg.min_source_cycle is not None and cfg.min_source_cycle < 0:
+        raise AnalysisError(
+            f"min_source_cycle={cfg.min_source_cycle} must be >= 0 (or null for 30 % of the cycles)"
+        )
+    if not math.isfinite(cfg.benchmark):
+        raise AnalysisError(f"benchmark={cfg.benchmark} must be a finite number of percentage points")
+    if cfg.report_max_rows < 0:
+        raise AnalysisError(f"report_max_rows={cfg.report_max_rows} must be >= 0")
     if cfg.num_states < 2:
         raise AnalysisError(f"num_states={cfg.num_states} is too small: at least 2 states are needed")
     if cfg.min_std < 0:
         raise AnalysisError(f"min_std={cfg.min_std} must be >= 0")
-    if not 0.5 < cfg.confidence < 1.0:
-        raise AnalysisError(f"confidence={cfg.confidence} must lie in (0.5, 1)")
+    for key in ("confidence", "comparison_level"):
+        if not 0.5 < getattr(cfg, key) < 1.0:
+            raise AnalysisError(f"{key}={getattr(cfg, key)} must lie in (0.5, 1)")
     if cfg.bootstrap_resamples < 0:
         raise AnalysisError(f"bootstrap_resamples={cfg.bootstrap_resamples} must be >= 0")
     if cfg.layers is not None and (not cfg.layers or any(i < 0 for i in cfg.layers)):

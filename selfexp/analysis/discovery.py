@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from selfexp import rundir
+from selfexp import rundir, runlock
 from selfexp.analysis.errors import AnalysisError
 
 # the analysis app writes its outputs under <runs_root>/analysis and drops this marker in each output folder,
@@ -17,6 +18,7 @@ ANALYSIS_DIRNAME = "analysis"
 ANALYSIS_MARKER = ".selfexp-analysis"
 CONTINUAL = "continual"
 CONTROL = "control"
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -94,13 +96,13 @@ def _created(run: Path) -> float:
 
 def newest_runs(runs_root: Path) -> list[Path]:
     """The runs of the newest sweep, or the newest single run, under `runs_root`."""
+    hint = "train first (python launch/train.py), or pass runs=[...] or runs_root=..."
     if not runs_root.is_dir():
-        raise AnalysisError(
-            f"runs root {runs_root} does not exist: train first, or pass runs=[...] or runs_root=..."
-        )
+        raise AnalysisError(f"runs root {runs_root} does not exist: {hint}")
+    # the app's own output folder (Hydra makes it under runs_root) holds no run, so it reads as no runs
     runs = find_run_dirs(runs_root, runs_root)
     if not runs:
-        raise AnalysisError(f"no run directories (with {rundir.MANIFEST}) under {runs_root}; pass runs=[...]")
+        raise AnalysisError(f"no runs under {runs_root} (no {rundir.MANIFEST} found): {hint}")
     groups: dict[Path, list[Path]] = {}
     for r in runs:
         groups.setdefault(_sweep_root(r, runs_root), []).append(r)
@@ -134,8 +136,8 @@ def resolve_runs(specs: list[str], runs_root: str | os.PathLike) -> list[Path]:
 
 
 def read_train_config(run: Path) -> dict:
-    """The training job's saved Hydra config (`.hydra/config.yaml`) as plain data; {} when absent."""
-    path = run / ".hydra" / "config.yaml"
+    """The training job's saved config (rundir.train_config_path) as plain data; {} when absent."""
+    path = rundir.train_config_path(run)
     if not path.is_file():
         return {}
     try:
@@ -147,6 +149,9 @@ def read_train_config(run: Path) -> dict:
 
 def load_run(path: Path) -> RunInfo:
     """Read one run's manifest, saved config and accepted checkpoints; refuse runs that cannot be analysed."""
+    writer = runlock.active_writer(path)
+    if writer:
+        log.warning(f"{path} is still being written ({writer}); analysing what is finished so far")
     try:
         manifest = rundir.read_manifest(path)
         ckpts = rundir.checkpoints(path)

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from selfexp.analysis.discovery import CONTINUAL, CONTROL
 from selfexp.analysis.pipeline import ALL_LAYERS, Structure
@@ -26,6 +27,8 @@ CONDITION_COLORS = {CONTINUAL: "#5e3c99", CONTROL: "#e66101"}
 BLOCK_PALETTE = ["#1b9e77", "#d95f02", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#1f78b4"]
 OTHER_COLOR = "#cfcfcf"
 DPI = 110
+# policies shown in Fig. 2: two cycles of the three-behaviour curriculum
+ALLUVIAL_PLANES = 6
 
 
 def to_png(fig: Figure) -> bytes:
@@ -124,7 +127,15 @@ def _alluvial(ax, structure: Structure, ids: list[int], layer: int, labels: dict
             y += counts[g] + gap
         columns.append((group, names, tops, counts))
         rec = structure.checkpoints[c]
-        ax.text(k, 4, f"{rec.ckpt.behavior}\nc{rec.ckpt.cycle:02d}", ha="center", va="bottom", fontsize=7)
+        # every plane names its policy and its self size, so the middle planes read without the outer labels
+        ax.text(
+            k,
+            4,
+            f"{rec.ckpt.behavior}\ncycle {rec.ckpt.cycle}\nself {counts[0]}",
+            ha="center",
+            va="bottom",
+            fontsize=7,
+        )
     xs = np.linspace(0, 1, 40)
     for k in range(len(ids) - 1):
         pm = structure.pairs.get((ids[k], ids[k + 1], layer))
@@ -156,19 +167,21 @@ def _alluvial(ax, structure: Structure, ids: list[int], layer: int, labels: dict
 
 def fig_alluvial(structure: Structure, labels: dict, min_source_cycle: int) -> Figure:
     """Fig. 2: matched families flowing between successive policies' subnetworks, continual vs control."""
-    conditions = [c for c in (CONTROL, CONTINUAL) if any(r.condition == c for r in structure.runs)]
+    conditions = [c for c in (CONTINUAL, CONTROL) if any(r.condition == c for r in structure.runs)]
     n_l = len(structure.layers)
-    fig = Figure(figsize=(5.2 * len(conditions), 3.6 * n_l))
+    windows = [representative_window(structure, c, min_source_cycle, ALLUVIAL_PLANES) for c in conditions]
+    planes = max(len(w) for w in windows)
+    fig = Figure(figsize=(len(conditions) * (1.25 * planes + 1.6), 3.9 * n_l), layout="constrained")
     axes = fig.subplots(n_l, len(conditions), squeeze=False)
-    for j, cond in enumerate(conditions):
-        ids = representative_window(structure, cond, min_source_cycle)
+    for j, (cond, ids) in enumerate(zip(conditions, windows, strict=True)):
         run = structure.runs[structure.checkpoints[ids[0]].run]
         for li, (layer, name) in enumerate(zip(structure.layers, structure.layer_names, strict=True)):
             ax = axes[li][j]
             _alluvial(ax, structure, ids, layer, labels)
-            ax.set_title(f"{cond}: {run.label}, {name}", fontsize=8, pad=26)
+            ax.set_title(f"{cond}: {run.label}, {name}", fontsize=8, pad=34)
     fig.suptitle(
-        "Matched neuron families between successive policies (width = families, opacity = persistence)",
+        "Matched neuron families between successive policies, left to right in training order "
+        "(width = families, opacity = persistence, purple = self)",
         fontsize=9,
     )
     return fig
@@ -178,8 +191,9 @@ def fig_coactivation(structure: Structure, labels: dict, orders: dict, min_sourc
     """Fig. 3: reordered |R| with block boundaries, over per-neuron persistence in the same order."""
     conditions = [c for c in (CONTROL, CONTINUAL) if any(r.condition == c for r in structure.runs)]
     n_l = len(structure.layers)
-    fig = Figure(figsize=(4.2 * n_l, 5.0 * len(conditions)))
-    outer = fig.add_gridspec(len(conditions), n_l, hspace=0.35, wspace=0.25)
+    fig = Figure(figsize=(4.2 * n_l + 0.8, 5.0 * len(conditions)))
+    outer = fig.add_gridspec(len(conditions), n_l, hspace=0.35, wspace=0.25, right=0.86)
+    image = None
     for j, cond in enumerate(conditions):
         ids = representative_window(structure, cond, min_source_cycle)
         c = ids[len(ids) // 2]
@@ -191,7 +205,7 @@ def fig_coactivation(structure: Structure, labels: dict, orders: dict, min_sourc
             order = orders[(c, layer)]
             lab = labels[(c, layer)][order]
             mat = np.abs(lr.coact[np.ix_(order, order)])
-            ax_m.imshow(mat, vmin=0, vmax=1, cmap="viridis", interpolation="nearest", aspect="auto")
+            image = ax_m.imshow(mat, vmin=0, vmax=1, cmap="viridis", interpolation="nearest", aspect="auto")
             start = 0
             for lab_id in np.unique(lab):
                 size = int((lab == lab_id).sum())
@@ -221,6 +235,8 @@ def fig_coactivation(structure: Structure, labels: dict, orders: dict, min_sourc
             ax_p.set_ylim(0, 1)
             ax_p.set_ylabel("persistence", fontsize=7)
             ax_p.tick_params(labelsize=6)
+    if image is not None:
+        fig.colorbar(image, cax=fig.add_axes((0.89, 0.3, 0.015, 0.4)), label="|co-activation R|")
     return fig
 
 
@@ -326,6 +342,7 @@ def fig_change_heatmaps(structure: Structure, trans_rows: Sequence[dict]) -> Fig
             extra = f", mean Δ {np.mean(d):.1f} pp (n={len(d)})" if d else ""
             ax.set_title(f"{cond} {scope}{extra}", fontsize=8)
             ax.set_xlabel("source cycle", fontsize=7)
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if image is not None:
         fig.colorbar(image, ax=axes.ravel().tolist(), label="% change", shrink=0.9)
     return fig
@@ -421,4 +438,89 @@ def fig_tau_delta(tau_rows: Sequence[dict]) -> Figure:
         ax.set_title(f"{scope}: Δ = C_task − C_self", fontsize=9)
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=6)
+    return fig
+
+
+CONTROL_PALETTE = ["#e66101", "#1b9e77", "#2c7bb6", "#d95f02", "#7570b3"]
+
+
+def condition_colors(conditions: dict[str, str]) -> dict[str, str]:
+    """A colour per curriculum: the continual one(s) purple, each control its own colour."""
+    out, k = {}, 0
+    for cond, kind in conditions.items():
+        if kind == CONTINUAL:
+            out[cond] = CONDITION_COLORS[CONTINUAL]
+        else:
+            out[cond] = CONTROL_PALETTE[k % len(CONTROL_PALETTE)]
+            k += 1
+    return out
+
+
+def fig_comparison(
+    structure: Structure, ckpt_rows: Sequence[dict], conditions: dict, min_source_cycle: int
+) -> Figure:
+    """Continual and each control together: self and task persistence and self size across cycles (Fig. 4 + S2)."""
+    from selfexp.analysis.comparison import per_cycle_bands
+
+    colors = condition_colors(conditions)
+    panels = (
+        ("self_persistence", "self persistence"),
+        ("task_persistence", "task persistence"),
+        ("self_size", "self size (units)"),
+    )
+    n_l = len(structure.layers)
+    fig = Figure(figsize=(4.6 * n_l, 7.6), layout="constrained")
+    axes = fig.subplots(len(panels), n_l, squeeze=False, sharex=True)
+    for li, name in enumerate(structure.layer_names):
+        for row, (metric, ylabel) in enumerate(panels):
+            ax = axes[row][li]
+            for cond in conditions:
+                cyc, med, lo, hi = per_cycle_bands(ckpt_rows, cond, name, metric)
+                if cyc.size == 0:
+                    continue
+                n_runs = len({r["run"] for r in ckpt_rows if r["curriculum"] == cond})
+                ax.plot(
+                    cyc, med, color=colors[cond], lw=1.5, marker="o", ms=2.5, label=f"{cond} ({n_runs} runs)"
+                )
+                ax.fill_between(cyc, lo, hi, color=colors[cond], alpha=0.18, lw=0)
+            ax.axvline(min_source_cycle - 0.5, color="#999", ls=":", lw=0.8)
+            ax.set_title(f"{name}: {ylabel}", fontsize=9)
+            ax.tick_params(labelsize=7)
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            if row == len(panels) - 1:
+                ax.set_xlabel("cycle", fontsize=8)
+            if li == 0:
+                ax.set_ylabel(ylabel, fontsize=8)
+    axes[0][0].legend(fontsize=6, loc="best")
+    fig.suptitle(
+        f"median and IQR across runs of each run's per-cycle mean; dotted: statistics from cycle {min_source_cycle}",
+        fontsize=8,
+    )
+    return fig
+
+
+def fig_comparison_delta(comparison: dict) -> Figure:
+    """Δ per condition and layer: every run's mean Δ (dots) and the condition's mean with its CI (bar)."""
+    scopes = list(comparison["scopes"])
+    conditions = comparison["conditions"]
+    colors = condition_colors(conditions)
+    fig = Figure(figsize=(max(3.2, 1.1 * len(conditions) + 1.4) * len(scopes), 3.4), layout="constrained")
+    axes = fig.subplots(1, len(scopes), squeeze=False)[0]
+    rng = np.random.default_rng(0)  # jitter only, so dots of equal Δ stay visible
+    for ax, scope in zip(axes, scopes, strict=True):
+        sc = comparison["scopes"][scope]
+        for x, cond in enumerate(conditions):
+            vals = [v["delta"] for v in sc["runs"].get(cond, {}).values() if math.isfinite(v["delta"])]
+            ax.scatter(x + rng.uniform(-0.12, 0.12, len(vals)), vals, s=14, color=colors[cond], zorder=3)
+            s = sc["summary"][cond]["delta"]
+            if math.isfinite(s["mean"]):
+                err = [[s["mean"] - s["low"]], [s["high"] - s["mean"]]] if math.isfinite(s["low"]) else None
+                ax.errorbar(x + 0.28, s["mean"], yerr=err, fmt="s", color="k", ms=4, capsize=3, lw=1)
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_xticks(range(len(conditions)), list(conditions), fontsize=7, rotation=20)
+        ax.set_xlim(-0.6, len(conditions) - 0.3)
+        ax.set_ylabel("run mean Δ (pp)", fontsize=8)
+        ax.set_title(f"{scope}: Δ = C_task − C_self", fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+    fig.suptitle(f"dots: runs; squares: mean with {100 * comparison['level']:g}% CI over runs", fontsize=8)
     return fig

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from selfexp import rundir
+from selfexp import interrupt, rundir
 from selfexp.analysis.activations import layer_activations, layer_state, load_policy
 from selfexp.analysis.discovery import CONTROL, RunInfo
 from selfexp.analysis.errors import AnalysisError
@@ -146,6 +146,7 @@ def compute_structure(
         wanted = needed_pairs(n, two_neighbour)
         window: dict[int, dict] = {}
         for pos, ck in enumerate(run.checkpoints):
+            interrupt.check()  # a Ctrl-C stops between checkpoints (see selfexp.interrupt)
             with timer.stage("activations"):
                 net = load_policy(ck, run.manifest).to(dev)
                 acts = layer_activations(net, states, layer_idx)
@@ -223,6 +224,7 @@ def checkpoint_rows(
                     "tau": tau,
                     "run": run.label,
                     "condition": run.condition,
+                    "curriculum": run.curriculum,
                     "checkpoint": rec.ckpt.name,
                     "index": rec.ckpt.index,
                     "cycle": rec.ckpt.cycle,
@@ -260,6 +262,7 @@ def transition_rows(
             "tau": tau,
             "run": run.label,
             "condition": run.condition,
+            "curriculum": run.curriculum,
             "source": src.ckpt.name,
             "target": tgt.ckpt.name,
             "source_cycle": src.ckpt.cycle,

@@ -87,6 +87,11 @@ def figure_html(fig: FigureEntry) -> str:
     )
 
 
+def verdict_list(verdicts: Sequence[str]) -> str:
+    """The comparison's verdict sentences as a bold list."""
+    return '<ul class="verdicts">' + "".join(f"<li><b>{html.escape(v)}</b></li>" for v in verdicts) + "</ul>"
+
+
 def build_report(
     *,
     title: str,
@@ -94,16 +99,19 @@ def build_report(
     sections: Sequence[tuple[str, str]],
     figures: Sequence[FigureEntry],
     config_yaml: str,
+    lead: Sequence[str | FigureEntry] = (),
 ) -> str:
-    """The whole page: title, intro lines, figures, then (heading, HTML) sections and the config."""
+    """The whole page: title, intro lines, the lead (HTML or figures), figures, (heading, HTML) sections, config."""
+    total = len(figures) + sum(isinstance(x, FigureEntry) for x in lead)
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>",
         f"<h1>{html.escape(title)}</h1>",
         *(f"<p>{html.escape(line)}</p>" for line in intro),
-        f'<p>figures decoded: <span id="images-decoded" data-decoded="-1" data-total="{len(figures)}">'
+        f'<p>figures decoded: <span id="images-decoded" data-decoded="-1" data-total="{total}">'
         "not checked (JavaScript off)</span></p>",
+        *(figure_html(x) if isinstance(x, FigureEntry) else x for x in lead),
         "<h2>Figures</h2>",
         *(figure_html(f) for f in figures),
     ]

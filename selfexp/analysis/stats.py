@@ -1,4 +1,4 @@
-"""Statistics of the self-task separation Δ: summaries, one-sided z-tests, Welch's test and bootstrap.
+"""Statistics of the self-task separation Δ: summaries, one-sided z-tests and bootstrap.
 
 p-values are reported as log10 p from the normal (or t) log-survival function, because the paper's
 p ~ 10^-5956 underflows a float64 by thousands of orders of magnitude.
@@ -72,56 +72,6 @@ def two_sided_interval(mean: float, se: float, confidence: float = 0.99) -> tupl
     """Normal two-sided interval mean +- z_{(1+conf)/2} SE (2.576 SE at 99%)."""
     h = float(sps.norm.ppf(0.5 + confidence / 2)) * se
     return mean - h, mean + h
-
-
-def welch_test(
-    a: Sequence[float] | np.ndarray,
-    b: Sequence[float] | np.ndarray,
-    *,
-    null: float = 0.0,
-    confidence: float = 0.99,
-) -> dict:
-    """Welch's one-sided t-test of H1: mean(a) - mean(b) > null, with the one-sided lower bound of the difference."""
-    x, y = _clean(a), _clean(b)
-    out = {"n_a": int(x.size), "n_b": int(y.size), "null": null}
-    if x.size < 2 or y.size < 2:
-        return {
-            **out,
-            "diff": math.nan,
-            "t": math.nan,
-            "df": math.nan,
-            "log10_p": math.nan,
-            "p": math.nan,
-            "lcb": math.nan,
-        }
-    va, vb = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
-    se = math.sqrt(va + vb)
-    diff = float(x.mean() - y.mean())
-    if se == 0.0:
-        t = math.copysign(math.inf, diff - null) if diff != null else math.nan
-        return {
-            **out,
-            "diff": diff,
-            "t": t,
-            "df": math.nan,
-            "log10_p": -math.inf if diff > null else 0.0,
-            "p": 0.0 if diff > null else 1.0,
-            "lcb": diff,
-        }
-    res = sps.ttest_ind(x, y, equal_var=False, alternative="greater")
-    df = float(res.df)
-    t = (diff - null) / se
-    log10_p = float(sps.t.logsf(t, df)) / LN10
-    return {
-        **out,
-        "diff": diff,
-        "t": t,
-        "df": df,
-        "log10_p": log10_p,
-        "p": float(10.0**log10_p),
-        "lcb": diff - float(sps.t.ppf(confidence, df)) * se,
-        "scipy_t_vs_0": float(res.statistic),
-    }
 
 
 def bootstrap_mean(

@@ -1,4 +1,4 @@
-"""Statistics over the tables: the Δ tests per condition and layer, continual versus control, tau summaries."""
+"""Statistics over the tables: the §S6 Δ tests per condition and layer, and tau summaries."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from selfexp.analysis.discovery import CONTINUAL, CONTROL
-from selfexp.analysis.stats import delta_tests, summarize, welch_test
+from selfexp.analysis.stats import delta_tests, summarize
 
 
 def _included_deltas(rows: Sequence[dict], condition: str, layer: str) -> list[dict]:
@@ -37,9 +36,9 @@ def delta_statistics(
     resamples: int,
     seed: int,
 ) -> dict:
-    """The §S6 tests per condition and scope, and Welch's continual-versus-control test per scope."""
+    """The paper's §S6 tests per condition and scope (descriptive: the transitions of one run are not independent)."""
     conditions = sorted({r["condition"] for r in trans_rows})
-    out: dict = {"conditions": {}, "continual_vs_control": {}}
+    out: dict = {"conditions": {}}
     for cond in conditions:
         out["conditions"][cond] = {}
         for scope in scopes:
@@ -60,19 +59,6 @@ def delta_statistics(
             res["change_task_mean"] = summarize([r["change_task"] for r in sel])["mean"]
             res["run_means"] = run_means(sel)
             out["conditions"][cond][scope] = res
-    if CONTINUAL in conditions and CONTROL in conditions:
-        for scope in scopes:
-            a = _included_deltas(trans_rows, CONTINUAL, scope)
-            b = _included_deltas(trans_rows, CONTROL, scope)
-            out["continual_vs_control"][scope] = {
-                # runs are the independent units; the transition-level test treats every transition as one
-                "runs": welch_test(
-                    list(run_means(a).values()), list(run_means(b).values()), confidence=confidence
-                ),
-                "transitions": welch_test(
-                    [r["delta"] for r in a], [r["delta"] for r in b], confidence=confidence
-                ),
-            }
     return out
 
 
