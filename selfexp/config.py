@@ -195,7 +195,7 @@ class ProfileConfig:
     # fuse the environment's observation/reward maths with inductor (EnvConfig.compile)
     compile_env: bool = False
     # keep every CPU busy while a phase's env is open (EnvConfig.keep_cores_awake: for machines whose idle CPUs
-    # halt and wake up slow; it sped the env, not the demo's update-bound loop, on the 2-vCPU VM of the README)
+    # halt and wake up slow; it sped the env, not the demo's update-bound loop, on the 2-vCPU VM of docs/benchmarks.md)
     keep_cores_awake: bool = False
 
     def __post_init__(self) -> None:

@@ -1,4 +1,4 @@
-# in-place rotation: the authors' "spin" reward (authors_code_facts.md 2.1)
+# in-place rotation: the authors' "spin" reward (docs/authors_code.md)
 defaults: [behavior_schema, _self_]
 name: wiggle
 weights:

@@ -1,6 +1,6 @@
 # @package _global_
-# the README's main command: the quadruped through walk -> wiggle -> bob, 2 cycles, on a 2-core CPU
-# (about 5 minutes of training on an idle 2-core Xeon; the SAC update, not physics, takes most of the time)
+# the README's main command: the quadruped through walk -> wiggle -> bob, 2 cycles, minutes on a 2-core CPU
+# (the SAC update, not physics, takes most of the time; docs/benchmarks.md)
 profile:
   name: demo
   cycles: 2
@@ -16,8 +16,8 @@ profile:
   reference_steps: 250
   threads: 0
   log_every: 4096
-# the SAC loss compiled once per process (inductor where a C++ compiler exists: ~25 s, ~10 s from its
-# cache; else aot_eager), then ~1.3x the env-steps/s of eager at these settings
+# the SAC loss compiled once per process (inductor where a C++ compiler exists, else aot_eager): the compile
+# pays for itself within a run (docs/performance_notes.md)
 sac:
   compile: true
 plateau:
@@ -25,8 +25,8 @@ plateau:
   max_steps: 57344
   # one episode per world per window
   window_episodes: 32
-  # thresholds above a random policy's returns (measured, seed 0: walk 136, wiggle -1320, bob -1346 per
-  # 250 steps), so a phase that passes beats a random policy
+  # thresholds above a random policy's returns, so a phase that passes beats one (the figures behind them:
+  # docs/results.md, "Return thresholds"); the hexapod's are in robot_profile/hexapod_demo.yaml
   min_return: -1.0e9
   pass_return: -1.0e9
   min_return_by_behavior: {walk: 150.0, wiggle: -500.0, bob: -500.0}

@@ -10,7 +10,7 @@ target_tau: 0.003
 grad_clip: 1.0
 # actor (the paper) or actor_critic (what the authors' code carried between phases)
 carry: actor
-# torch.compile the SAC loss and its backward (once per process: ~25 s with inductor, ~10 s with aot_eager)
+# torch.compile the SAC loss and its backward (once per process; what it costs and gains: docs/performance_notes.md)
 compile: false
 # inductor (fused C++ kernels, fastest on CPU; needs a C++ compiler), aot_eager (PyTorch's own kernels, no
 # TorchRL Python overhead), or auto: inductor where g++ or $CXX exists, else aot_eager

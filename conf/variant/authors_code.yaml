@@ -1,4 +1,4 @@
-# What the authors' notebooks did (authors_code_facts.md §1.4, §1.6).
+# What the authors' notebooks did (docs/authors_code.md).
 defaults:
   - variant_schema
   - _self_

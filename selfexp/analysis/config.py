@@ -21,7 +21,7 @@ CHECKPOINT_MATCHINGS = ("one_sided", "two_neighbour")
 
 @dataclass
 class VariantConfig:
-    """The choices on which the paper and the authors' notebooks differ (authors_code_facts.md §1)."""
+    """The choices on which the paper and the authors' notebooks differ (docs/authors_code.md)."""
 
     # name shown in reports and dashboard tags
     name: str = "paper"

@@ -2,7 +2,7 @@
 
 On some virtual machines a vCPU with nothing to run halts at once (for example a KVM guest booted with the
 `haltpoll` idle driver and `haltpoll.guest_halt_poll_ns=0`), and a thread that slept, even for 50 us, then ran
-1.2-1.75x slower for several milliseconds on the VM of the README. MuJoCo's thread pool sleeps between control
+1.2-1.75x slower for several milliseconds on the VM of docs/benchmarks.md. MuJoCo's thread pool sleeps between control
 steps and its caller sleeps while the pool works, so every step pays. `benchmarks/env_throughput.py` measures
 MuJoCo's loop and our env with and without the cores kept awake, which shows whether a machine is of this kind.
 

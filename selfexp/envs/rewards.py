@@ -2,7 +2,7 @@
 
 A behaviour is a set of weights over these terms (conf/behavior/*.yaml); the environment reports each
 weighted term separately under `("reward_terms", name)` so training can log which term drives learning.
-Constants are the authors' (authors_code_facts.md §2.1).
+The wiggle and bob constants are the authors' (docs/authors_code.md).
 """
 
 from __future__ import annotations
