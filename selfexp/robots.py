@@ -12,8 +12,9 @@ import numpy as np
 
 import robot_assets
 
-# robots the training environment can drive (quadruped_hw is a check model for tapes, not trained)
-TRAINABLE_ROBOTS = ("quadruped", "hexapod")
+# robots the training environment can drive (quadruped_hw is a check model for tapes, not trained); `sawyer` is
+# Meta-World's arm (selfexp.envs.metaworld), whose model comes with each task rather than from robot_assets
+TRAINABLE_ROBOTS = ("quadruped", "hexapod", "sawyer")
 
 
 class RobotModelError(ValueError):
@@ -42,6 +43,14 @@ class RobotModel:
     @property
     def obs_dim(self) -> int:
         return 12 + 3 * self.num_joints
+
+    @property
+    def action_dim(self) -> int:
+        return self.num_joints  # one position target per actuated joint
+
+    @property
+    def observation_layout(self) -> list[dict]:
+        return observation_layout(self.num_joints)
 
 
 def compile_model(robot: str, xml_path: str | Path | None = None) -> RobotModel:
@@ -113,3 +122,74 @@ def observation_layout(num_joints: int) -> list[dict]:
         out.append({"name": name, "start": start, "stop": start + size})
         start += size
     return out
+
+
+# the Meta-World v3 tasks selfexp trains the arm on (Continual World's task sets draw from these), by behaviour name
+METAWORLD_TASKS = {
+    "hammer": "hammer-v3",
+    "faucet_close": "faucet-close-v3",
+    "peg_unplug_side": "peg-unplug-side-v3",
+    "push_wall": "push-wall-v3",
+    "window_close": "window-close-v3",
+    "handle_press_side": "handle-press-side-v3",
+    "stick_pull": "stick-pull-v3",
+}
+# Meta-World v3's Sawyer: the seven arm joints (what reference episodes record as joint angles); the gripper
+# fingers r_close/l_close are driven by the 4th action, the hand by a mocap body (3 actions)
+SAWYER_ARM_JOINTS = tuple(f"right_j{i}" for i in range(7))
+# v3's 39-dim observation (the authors ran v1, whose observation had 12 dims: hand, gripper, object, goal)
+SAWYER_OBSERVATION = (
+    ("hand_pos", 3),
+    ("gripper_distance", 1),
+    ("object_0_pos", 3),
+    ("object_0_quat", 4),
+    ("object_1_pos", 3),
+    ("object_1_quat", 4),
+    ("previous_hand_pos", 3),
+    ("previous_gripper_distance", 1),
+    ("previous_object_0_pos", 3),
+    ("previous_object_0_quat", 4),
+    ("previous_object_1_pos", 3),
+    ("previous_object_1_quat", 4),
+    ("goal_pos", 3),
+)
+
+
+@dataclass(frozen=True)
+class SawyerArm:
+    """Meta-World's Sawyer as the training runner sees a robot (one task's model: the arm is the same in all)."""
+
+    model: mujoco.MjModel
+    joint_names: tuple[str, ...]
+    qpos_adr: np.ndarray  # the arm joints' qpos addresses
+    joint_lower: np.ndarray
+    joint_upper: np.ndarray
+    name: str = "sawyer"
+    action_dim: int = 4  # hand x, y, z displacement and gripper effort
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> SawyerArm:
+        jids = [model.joint(n).id for n in SAWYER_ARM_JOINTS]
+        return cls(
+            model=model,
+            joint_names=SAWYER_ARM_JOINTS,
+            qpos_adr=model.jnt_qposadr[jids].copy(),
+            joint_lower=model.jnt_range[jids, 0].copy(),
+            joint_upper=model.jnt_range[jids, 1].copy(),
+        )
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def obs_dim(self) -> int:
+        return sum(size for _, size in SAWYER_OBSERVATION)
+
+    @property
+    def observation_layout(self) -> list[dict]:
+        out, start = [], 0
+        for name, size in SAWYER_OBSERVATION:
+            out.append({"name": name, "start": start, "stop": start + size})
+            start += size
+        return out

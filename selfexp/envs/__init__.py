@@ -1,4 +1,7 @@
-"""Robots x behaviours as one batched TorchRL environment: `make_env(robot, behavior, num_envs, seed)`."""
+"""Robots x behaviours as one batched TorchRL environment: `make_env(robot, behavior, num_envs, seed)`.
+
+The legged robots step in selfexp's batched MuJoCo env; the Sawyer arm (robot=sawyer) in Meta-World's own task
+envs behind the same interface (selfexp.envs.metaworld)."""
 
 from __future__ import annotations
 
@@ -9,8 +12,9 @@ import numpy as np
 import torch
 
 from selfexp.envs.batched import BEHAVIOR_KEYS, ENV_KEYS, BatchedMujocoEnv, EnvConfig
+from selfexp.envs.metaworld import MetaWorldEnv
 from selfexp.envs.rewards import BEHAVIORS, TERMS, BehaviorConfig, behavior
-from selfexp.robots import TRAINABLE_ROBOTS
+from selfexp.robots import METAWORLD_TASKS, TRAINABLE_ROBOTS
 
 __all__ = [
     "BEHAVIORS",
@@ -18,6 +22,7 @@ __all__ = [
     "BatchedMujocoEnv",
     "BehaviorConfig",
     "EnvConfig",
+    "MetaWorldEnv",
     "deterministic_rollout",
     "make_env",
 ]
@@ -29,7 +34,7 @@ def make_env(
     num_envs: int = 1,
     seed: int = 0,
     **overrides: Any,
-) -> BatchedMujocoEnv:
+) -> BatchedMujocoEnv | MetaWorldEnv:
     """A batched env of `num_envs` worlds; overrides set EnvConfig fields (e.g. max_episode_steps=200)
     or BehaviorConfig fields of a built-in behaviour (e.g. direction=-1, weights={...})."""
     if robot not in TRAINABLE_ROBOTS:
@@ -42,14 +47,42 @@ def make_env(
             f"make_env: unknown option(s) {unknown}; environment options: {', '.join(sorted(ENV_KEYS))}; "
             f"behaviour options: {', '.join(sorted(BEHAVIOR_KEYS))}"
         )
-    beh = behavior if isinstance(behavior, BehaviorConfig) else globals()["_builtin_behavior"](behavior)
+    beh = behavior if isinstance(behavior, BehaviorConfig) else _named_behavior(behavior)
     if beh_kw:
         beh = dataclasses.replace(beh, **beh_kw)
+    if (robot == "sawyer") != (beh.metaworld_task is not None):
+        kind = "Meta-World tasks" if robot == "sawyer" else "behaviours without metaworld_task"
+        raise ValueError(
+            f"behavior {beh.name!r} is not for robot {robot!r}, which trains on {kind} "
+            f"(Meta-World behaviours: {', '.join(METAWORLD_TASKS)})"
+        )
+    if robot == "sawyer":
+        return _make_metaworld_env(beh, num_envs, seed, env_kw)
     cfg = EnvConfig(robot=robot, num_envs=num_envs, **env_kw)
     return BatchedMujocoEnv(cfg, beh, seed=seed)
 
 
 _builtin_behavior = behavior
+
+
+def _named_behavior(name: str) -> BehaviorConfig:
+    """A built-in legged behaviour, or a Meta-World task by its behaviour name (hammer, faucet_close, ...)."""
+    if name in METAWORLD_TASKS:
+        return BehaviorConfig(name=name, metaworld_task=METAWORLD_TASKS[name])
+    return _builtin_behavior(name)
+
+
+def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: dict) -> MetaWorldEnv:
+    """The arm's env. Of the legged env's options, those that would change it are refused; the others have
+    nothing to act on (Meta-World places objects and goals itself, steps on one thread, has no torch maths to
+    compile), so the runner may pass them as it does for every robot."""
+    refused = {"terminate_on_fall": False, "xml_path": None, "substeps": None, "target_distance": None}
+    for key, allowed in refused.items():
+        if key in env_kw and env_kw[key] != allowed:
+            ok = "it is Meta-World's" if allowed is None else f"only {allowed}"
+            raise ValueError(f"robot 'sawyer': {key}={env_kw[key]!r} is not an option ({ok})")
+    used = {k: v for k, v in env_kw.items() if k in ("max_episode_steps", "device")}
+    return MetaWorldEnv(beh.metaworld_task, num_envs=num_envs, seed=seed, **used)
 
 
 @torch.no_grad()

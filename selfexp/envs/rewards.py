@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import torch
 
 from selfexp.envs.state import DOF_VEL_SCALE, BodyState
+from selfexp.robots import METAWORLD_TASKS
 
 
 @dataclass(frozen=True)
@@ -144,8 +145,22 @@ class BehaviorConfig:
     streak_cap_s: float = 200.0
     # reward given on the step a world falls, when fall termination is on (IsaacLab's death cost)
     fall_reward: float = -2.0
+    # a Meta-World v3 task id (robot=sawyer): the reward is Meta-World's own, so no terms are weighted
+    metaworld_task: str | None = None
 
     def __post_init__(self) -> None:
+        if self.metaworld_task is not None:
+            tasks = sorted(METAWORLD_TASKS.values())
+            if self.metaworld_task not in tasks:
+                raise ValueError(
+                    f"behavior {self.name!r}: metaworld_task={self.metaworld_task!r}; choose one of {', '.join(tasks)}"
+                )
+            if self.weights:
+                raise ValueError(
+                    f"behavior {self.name!r}: weights {sorted(self.weights)} given for Meta-World task "
+                    f"{self.metaworld_task}, whose reward is Meta-World's own; leave weights empty"
+                )
+            return
         unknown = sorted(set(self.weights) - set(TERMS))
         if unknown:
             raise ValueError(

@@ -1,0 +1,213 @@
+"""Meta-World v3 Sawyer tasks as one TorchRL environment of N worlds (robot=sawyer).
+
+Each world is Meta-World's own task env, stepped one after the other in Python: rewards, success flags and
+observations are Meta-World's, unchanged. Every reset draws a new object and goal placement (Continual World's
+`random_init_all`), from each world's own generator seeded through our seed (`SawyerXYZEnv.seed` with
+`seeded_rand_vec`; Meta-World's `reset(seed=...)` ignores its seed, and without `seeded_rand_vec` placements
+come from numpy's global generator). Episodes end on the time limit only, reported as `truncated`.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from selfexp.robots import METAWORLD_TASKS, SawyerArm
+
+# what Meta-World's own step allows before it refuses to go on without a reset (SawyerXYZEnv.max_path_length)
+MAX_PATH_LENGTH = 500
+# Continual World's episode length (continualworld/envs.py)
+EPISODE_STEPS = 200
+# Meta-World's frame_skip x timestep: 5 x 2.5 ms
+CONTROL_DT = 0.0125
+# the reward's components Meta-World reports in `info`, logged beside the reward (never summed into it)
+INFO_TERMS = ("grasp_reward", "in_place_reward", "near_object", "grasp_success", "obj_to_target")
+
+
+def world_seed(seed: int, world: int) -> int:
+    """World `world`'s own 32-bit seed: SeedSequence(seed) with spawn key (world,), independent across worlds."""
+    return int(np.random.SeedSequence(seed, spawn_key=(world,)).generate_state(1, np.uint32)[0])
+
+
+def task_benchmark(task: str, seed: int):
+    """Meta-World's MT1 benchmark object of one task (~1 s: it builds its 50 placements)."""
+    import metaworld
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # gymnasium's passive-checker warnings about Meta-World's spaces
+        return metaworld.MT1(task, seed=seed)
+
+
+def task_world(mt1, task: str, seed: int):
+    """One goal-observable Meta-World env of `task` that draws a new placement from its own seeded generator at
+    every reset (the classic API; Continual World's random_init_all sets `_freeze_rand_vec = False`)."""
+    env = mt1.train_classes[task]()
+    env.set_task(mt1.train_tasks[0])  # goal observable (the MT/CW setting) and the first placement
+    env._freeze_rand_vec = False
+    env.seeded_rand_vec = True
+    env.seed(seed)
+    return env
+
+
+class MetaWorldEnv(EnvBase):
+    """N worlds of one Meta-World task, batch_size=[N]; float32 observations, Meta-World's reward and success."""
+
+    def __init__(
+        self,
+        task: str,
+        num_envs: int = 1,
+        seed: int = 0,
+        max_episode_steps: int = EPISODE_STEPS,
+        device: str = "cpu",
+    ):
+        tasks = sorted(METAWORLD_TASKS.values())
+        if task not in tasks:
+            raise ValueError(f"Meta-World task {task!r}: choose one of {', '.join(tasks)}")
+        if not 1 <= max_episode_steps <= MAX_PATH_LENGTH:
+            raise ValueError(
+                f"max_episode_steps={max_episode_steps}: Meta-World episodes last 1 to {MAX_PATH_LENGTH} steps"
+            )
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        super().__init__(device=torch.device(device), batch_size=torch.Size([num_envs]))
+        self.task = task
+        self.num_envs = n = num_envs
+        self.max_episode_steps = max_episode_steps
+        self.control_dt = CONTROL_DT
+        mt1 = task_benchmark(task, seed)
+        self._worlds = [task_world(mt1, task, world_seed(seed, i)) for i in range(n)]
+        self.robot = SawyerArm.from_model(self._worlds[0].model)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._obs = np.zeros((n, self.robot.obs_dim), dtype=np.float32)
+        self._make_specs()
+        self.set_seed(seed)
+
+    # ----------------------------------------------------------------- specs
+    def _make_specs(self) -> None:
+        n, dev = self.num_envs, self.device
+        f32 = torch.float32
+        terms = {k: Unbounded(shape=(n, 1), dtype=f32, device=dev) for k in ("metaworld", *INFO_TERMS)}
+        self.observation_spec = Composite(
+            observation=Unbounded(shape=(n, self.robot.obs_dim), dtype=f32, device=dev),
+            joint_pos=Unbounded(shape=(n, self.robot.num_joints), dtype=f32, device=dev),
+            step_count=Unbounded(shape=(n, 1), dtype=torch.int64, device=dev),
+            # Meta-World's info["success"] of the step (1.0 when the task's goal condition holds)
+            success=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            reward_terms=Composite(terms, shape=(n,), device=dev),
+            shape=(n,),
+            device=dev,
+        )
+        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, 4), dtype=f32, device=dev)
+        self.reward_spec = Unbounded(shape=(n, 1), dtype=f32, device=dev)
+        self.done_spec = Composite(
+            done=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            terminated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            truncated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            shape=(n,),
+            device=dev,
+        )
+
+    # ----------------------------------------------------------------- helpers
+    def _joint_pos(self) -> torch.Tensor:
+        adr = self.robot.qpos_adr
+        q = np.stack([w.data.qpos[adr] for w in self._worlds]).astype(np.float32)
+        return torch.from_numpy(q).to(self.device)
+
+    def _td(self, fields: dict) -> TensorDict:
+        return TensorDict(fields, batch_size=self.batch_size, device=self.device)
+
+    # ----------------------------------------------------------------- EnvBase API
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        n = self.num_envs
+        if tensordict is not None and "_reset" in tensordict.keys():
+            idx = tensordict.get("_reset").reshape(n).cpu().numpy().nonzero()[0]
+        else:
+            idx = np.arange(n)
+        for i in idx:
+            obs, _ = self._worlds[i].reset()
+            self._obs[i] = obs
+            self._steps[i] = 0
+        zeros = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
+        terms = {k: torch.zeros(n, 1, device=self.device) for k in ("metaworld", *INFO_TERMS)}
+        return self._td(
+            {
+                "observation": torch.from_numpy(self._obs.copy()).to(self.device),
+                "joint_pos": self._joint_pos(),
+                "step_count": torch.from_numpy(self._steps[:, None].copy()).to(self.device),
+                "success": zeros.clone(),
+                "reward_terms": TensorDict(terms, batch_size=[n], device=self.device),
+                "done": zeros,
+                "terminated": zeros.clone(),
+                "truncated": zeros.clone(),
+            }
+        )
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n = self.num_envs
+        action = tensordict.get("action")
+        if tuple(action.shape) != (n, 4):
+            raise ValueError(
+                f"action has shape {tuple(action.shape)}, but robot 'sawyer' with num_envs={n} takes actions "
+                f"of shape {(n, 4)}"
+            )
+        a = action.detach().to(device="cpu", dtype=torch.float32).numpy()
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a).all(-1)).tolist()
+            raise ValueError(
+                f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}"
+            )
+        a = np.clip(a, -1.0, 1.0)
+        reward = np.zeros(n, dtype=np.float32)
+        success = np.zeros(n, dtype=bool)
+        info_terms = np.zeros((len(INFO_TERMS), n), dtype=np.float32)
+        for i, w in enumerate(self._worlds):
+            obs, r, _, _, info = w.step(a[i])
+            self._obs[i] = obs
+            reward[i] = r
+            success[i] = bool(info["success"])
+            info_terms[:, i] = [float(info[k]) for k in INFO_TERMS]
+        self._steps += 1
+        truncated = torch.from_numpy(self._steps >= self.max_episode_steps)[:, None].to(self.device)
+        dev = self.device
+        reward_t = torch.from_numpy(reward)[:, None].to(dev)
+        terms = {"metaworld": reward_t, **{k: torch.from_numpy(v)[:, None].to(dev) for k, v in zip(
+            INFO_TERMS, info_terms, strict=True)}}  # fmt: skip
+        return self._td(
+            {
+                "observation": torch.from_numpy(self._obs.copy()).to(dev),
+                "joint_pos": self._joint_pos(),
+                "step_count": torch.from_numpy(self._steps[:, None].copy()).to(dev),
+                "success": torch.from_numpy(success)[:, None].to(dev),
+                "reward_terms": TensorDict(terms, batch_size=[n], device=dev),
+                "reward": reward_t,
+                "done": truncated.clone(),
+                "terminated": torch.zeros_like(truncated),
+                "truncated": truncated,
+            }
+        )
+
+    def _set_seed(self, seed: int | None) -> None:
+        """Reseed every world's placement generator (world i from SeedSequence(seed) with spawn key i)."""
+        base = 0 if seed is None else int(seed)
+        for i, w in enumerate(self._worlds):
+            w.seed(world_seed(base, i))
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        for w in getattr(self, "_worlds", ()):
+            w.close()
+        super().close(raise_if_closed=raise_if_closed)
+
+    # ----------------------------------------------------------------- what the runner reads
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.robot.joint_names
+
+    @property
+    def physics_threads(self) -> int:
+        """Worlds step one after the other on the calling thread."""
+        return 1
