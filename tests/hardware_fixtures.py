@@ -55,3 +55,31 @@ def expected_counts(tape: Tape, cal: Calibration) -> np.ndarray:
     cpr = np.array([s.counts_per_rad for s in cal.servos])
     neutral = np.array([s.neutral for s in cal.servos])
     return np.rint(neutral + sign * cpr * (q - q[0])).astype(int)
+
+
+# a short walk run trained with settings that differ from the robot's, behaviour's and profile's defaults
+ODD_SETTINGS = {
+    "profile.max_episode_steps": 30,
+    "profile.reference_steps": 30,
+    "behaviors.walk.weights.alive": 0.25,
+    "robot.reset_noise_scale": 0.05,
+}
+
+
+def train_odd_run(root: Path) -> Path:
+    """Train `ODD_SETTINGS` (smoke profile, walk only, one cycle: about 15 s) and return the run directory."""
+    from tests.conftest import run_app
+
+    run = root / "run"
+    overrides = [f"{k}={v}" for k, v in ODD_SETTINGS.items()]
+    run_app(
+        "launch/train.py",
+        "profile=smoke",
+        "logger=none",
+        "curriculum=walk_only",
+        "profile.cycles=1",
+        *overrides,
+        f"hydra.run.dir={run}",
+        cwd=root,
+    )
+    return run

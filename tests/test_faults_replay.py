@@ -6,19 +6,34 @@ reached the wire; the refusal rows check the exit code (2), a one-line message a
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
 import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hardware_fixtures import JOINTS, sine_tape, write_calibration
-from test_replay_app import CAL, LOADED_MACHINE_TIMEOUT, app, assert_safe_and_unloaded, fake_chain, files
+from test_hardware_record import synthetic_run
+from test_replay_app import (
+    CAL,
+    LOADED_MACHINE_TIMEOUT,
+    REPO,
+    app,
+    assert_safe_and_unloaded,
+    fake_chain,
+    files,
+)
 
 from selfexp.hardware.protocol import Command
 from selfexp.hardware.sim import PtyServoChain
-from selfexp.hardware.tape import SCHEMA_VERSION
+from selfexp.hardware.tape import SCHEMA_VERSION, load_tape
+from selfexp.runlock import RunLock
 
 # (first, second, gap between them in seconds): gaps around the 20 us of a forwarded Ctrl-C
 DOUBLE_SIGNALS = [
@@ -134,3 +149,44 @@ def test_a_huge_angle_is_refused_naming_the_joint_and_the_angle(tmp_path, angle)
     assert "2 such values in 2 frames" in out.stdout
     assert "922337" not in out.stdout  # no overflowed count
     assert received == []
+
+
+def hashes(root: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in root.rglob("*")
+        if p.is_file()
+    }
+
+
+def test_record_into_a_read_only_run_directory_is_one_line(tmp_path):
+    if (
+        shutil.which("unshare") is None
+        or subprocess.run(["unshare", "-rm", "true"], capture_output=True).returncode
+    ):
+        pytest.skip("needs util-linux unshare and user namespaces for a read-only bind mount")
+    run = synthetic_run(tmp_path)
+    before = hashes(run)
+    cmd = [sys.executable, str(REPO / "hardware_replay" / "play.py"), f"hydra.run.dir={tmp_path / 'h'}",
+           "mode=record", f"record.source={run}", "record.steps=20"]  # fmt: skip
+    inner = " ".join(f"'{a}'" for a in cmd)
+    # root ignores file modes, so the run directory is made read-only by a read-only bind mount of it
+    sh = f"mount --bind '{run}' '{run}' && mount -o remount,ro,bind '{run}' && exec {inner}"
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    out = subprocess.run(["unshare", "-rm", "sh", "-c", sh], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, timeout=120)  # fmt: skip
+    tape = run / "tapes" / "p001_c00_wiggle_a0.npz"
+    assert_one_line_refusal(out, f"{tape}: cannot write the tape, {run} is not writable; pass tape=<path>")
+    assert "recording" not in out.stdout  # refused before the rollout
+    assert hashes(run) == before
+
+
+def test_record_of_a_run_still_being_written_says_so_and_records(tmp_path):
+    run = synthetic_run(tmp_path)
+    tape = tmp_path / "t.npz"
+    with RunLock(run):  # this test process plays the training job that is still writing the run
+        out = app(tmp_path, "mode=record", f"record.source={run}", "record.steps=20", f"tape={tape}")
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"{run} is still being written (pid {os.getpid()} on host " in out.stdout
+    assert "Traceback" not in out.stdout + out.stderr
+    assert load_tape(tape).num_frames == 20

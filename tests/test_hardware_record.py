@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from hardware_fixtures import train_odd_run
 
 import robot_assets
 from selfexp import rundir
@@ -77,7 +79,7 @@ def synthetic_run(tmp_path: Path, robot: str = "quadruped", behaviors=("walk", "
     return run
 
 
-def replayed_reference(checkpoint, manifest, steps, seed):
+def replayed_reference(checkpoint, manifest, steps, seed, env=None):
     """A rollout stand-in: the policy acts on the checkpoint's reference observations; joints come from there."""
     ref = checkpoint.reference()
     policy = rundir.load_actor(checkpoint.path, manifest)
@@ -89,7 +91,7 @@ def replayed_reference(checkpoint, manifest, steps, seed):
 
 def test_record_logic_on_a_synthetic_run(tmp_path):
     run = synthetic_run(tmp_path)
-    path, tape, excursions = record(
+    path, tape, excursions, _ = record(
         RecordConfig(source=str(run), phase="last", steps=20), rollout=replayed_reference, log=lambda s: None
     )
     assert path == run / "tapes" / "p001_c00_wiggle_a0.npz"
@@ -103,13 +105,13 @@ def test_record_logic_on_a_synthetic_run(tmp_path):
 def test_range_excursions_say_which_joints_and_by_how_much(tmp_path):
     run = synthetic_run(tmp_path)
 
-    def too_far(checkpoint, manifest, steps, seed):
+    def too_far(checkpoint, manifest, steps, seed, env):
         data, dt = replayed_reference(checkpoint, manifest, steps, seed)
         data["joint_pos"][5:8, 4] = HW.JOINT_RANGES["front_left_ankle"][1] + math.radians(7)
         return data, dt
 
     lines = []
-    _, tape, excursions = record(
+    _, tape, excursions, _ = record(
         RecordConfig(source=str(run), phase="0", steps=20),
         str(tmp_path / "t.npz"),
         rollout=too_far,
@@ -124,12 +126,12 @@ def test_range_excursions_say_which_joints_and_by_how_much(tmp_path):
 def test_tape_is_cut_at_the_first_episode_end(tmp_path):
     run = synthetic_run(tmp_path)
 
-    def ends_early(checkpoint, manifest, steps, seed):
+    def ends_early(checkpoint, manifest, steps, seed, env):
         data, dt = replayed_reference(checkpoint, manifest, steps, seed)
         data["dones"][11] = True
         return data, dt
 
-    _, tape, _ = record(
+    _, tape, _, _ = record(
         RecordConfig(source=str(run), steps=20),
         str(tmp_path / "t.npz"),
         rollout=ends_early,
@@ -211,7 +213,7 @@ def test_record_on_the_smoke_run(request, tmp_path):
     except pytest.FixtureLookupError:
         pytest.skip("the smoke_run fixture (tests/conftest.py) is not available yet")
     lines = []
-    path, tape, excursions = record(
+    path, tape, excursions, _ = record(
         RecordConfig(source=str(run), phase="last", steps=120), str(tmp_path / "t.npz"), log=lines.append
     )
     print("\n".join(lines))
@@ -220,3 +222,101 @@ def test_record_on_the_smoke_run(request, tmp_path):
     # in range, or every joint that leaves quadruped_hw's range is named with the amount
     for e in excursions:
         assert any(e.joint in line and "leaves the range" in line for line in lines)
+
+
+@pytest.fixture(scope="module")
+def odd_run(tmp_path_factory) -> Path:
+    return train_odd_run(tmp_path_factory.mktemp("odd"))
+
+
+def record_app(tmp_path, *overrides: str):
+    cmd = [
+        sys.executable,
+        str(REPO / "hardware_replay" / "play.py"),
+        f"hydra.run.dir={tmp_path / 'h'}",
+        *overrides,
+    ]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_record_rolls_out_in_the_env_the_run_was_trained_in(odd_run, tmp_path):
+    """Episode length, reset noise and reward weights come from the run's saved config, not the defaults."""
+    from selfexp.envs import deterministic_rollout, make_env
+    from selfexp.envs.rewards import behavior
+
+    out_tape = tmp_path / "t.npz"
+    rec = record_app(
+        tmp_path, "mode=record", f"record.source={odd_run}", "record.steps=100", f"tape={out_tape}"
+    )
+    assert rec.returncode == 0, rec.stdout + rec.stderr
+    assert f"env settings from {odd_run / 'config.yaml'}" in rec.stdout
+    assert "the episode ended at step 30" in rec.stdout  # the run's 30-step episodes, not the profile's 40
+    tape = load_tape(out_tape)
+    env_meta = tape.meta["env"]
+    assert env_meta["max_episode_steps"] == 30 and env_meta["reset_noise_scale"] == 0.05
+    assert env_meta["behavior"]["weights"]["alive"] == 0.25
+    # the tape is the rollout of that env (an independent rollout with the same settings), and not the defaults'
+    manifest = rundir.read_manifest(odd_run)
+    policy = rundir.load_actor(rundir.checkpoints(odd_run)[-1].path, manifest)
+    walk = behavior("walk")
+    walk = type(walk)(**{**walk.__dict__, "weights": {**walk.weights, "alive": 0.25}})
+
+    def joints(**options):
+        env = make_env("quadruped", walk, num_envs=1, seed=0, **options)
+        try:
+            return deterministic_rollout(env, policy, 30, 0)["joint_pos"].astype(np.float64)
+        finally:
+            env.close()
+
+    np.testing.assert_allclose(tape.q, joints(max_episode_steps=30, reset_noise_scale=0.05), atol=1e-6)
+    assert not np.allclose(tape.q, joints(max_episode_steps=30))  # default reset noise: another start
+
+
+def narrow_calibration(path: Path, joint: str, half_window: int) -> Path:
+    """The bundled calibration with one servo's window shrunk to neutral +- half_window."""
+    import yaml
+
+    from selfexp.hardware.calibration import bundled_calibration_path
+
+    data = yaml.safe_load(bundled_calibration_path().read_text())
+    for s in data["servos"]:
+        if s["joint"] == joint:
+            s["min"], s["max"] = s["neutral"] - half_window, s["neutral"] + half_window
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def preflight_lines(text: str) -> list[str]:
+    return sorted(re.findall(r"\w+ \(servo \d+\): frames? [\d-]+ leave the window \[\d+, \d+\][^\n]*", text))
+
+
+def test_record_checks_the_calibration_play_will_use_and_play_agrees(odd_run, tmp_path):
+    # the default calibration: record says the tape plays, and the command it prints plays it
+    good = tmp_path / "good.npz"
+    rec = record_app(tmp_path, "mode=record", f"record.source={odd_run}", f"tape={good}")
+    assert rec.returncode == 0, rec.stdout + rec.stderr
+    assert "play check: every frame inside the windows of" in rec.stdout
+    command = re.search(r"play it with: python hardware_replay/play.py (.*)", rec.stdout).group(1).split()
+    played = record_app(tmp_path, *command, "rate_hz=240", "ramp_s=0.1", "bus.timeout_s=0.5", "live=false")
+    assert played.returncode == 0 and "completed: 30/30 frames" in played.stdout, (
+        played.stdout + played.stderr
+    )
+    # a calibration whose window servo 6 leaves: record names the servo and frames, and play refuses the same
+    tape = load_tape(good)
+    joint = "front_right_ankle"
+    moved = int(
+        np.abs(tape.q[:, tape.joint_names.index(joint)] - tape.q[0, tape.joint_names.index(joint)]).max()
+        * 238
+    )
+    assert moved > 4, "the rollout should move this joint by more than the narrow window"
+    cal = narrow_calibration(tmp_path / "narrow.yaml", joint, 2)
+    bad = tmp_path / "bad.npz"
+    rec = record_app(tmp_path, "mode=record", f"record.source={odd_run}", f"tape={bad}", f"calibration={cal}")
+    assert rec.returncode == 0, rec.stdout + rec.stderr
+    assert f"play check: play with {cal} would refuse this tape" in rec.stdout
+    said = preflight_lines(rec.stdout)
+    assert said and all(line.startswith(f"{joint} (servo 6)") for line in said), rec.stdout
+    played = record_app(tmp_path, f"tape={bad}", f"calibration={cal}")
+    assert played.returncode == 2, played.stdout + played.stderr
+    assert preflight_lines(played.stdout) == said

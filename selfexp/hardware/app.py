@@ -95,9 +95,9 @@ def record(cfg: ReplayAppConfig) -> int:
     from selfexp.hardware import record as rec
 
     try:
-        rec.record(cfg.record, cfg.tape, log=log.info)
+        rec.record(cfg.record, cfg.tape, calibration=cfg.calibration, safety=cfg.safety, log=log.info)
     except (HardwareError, ValueError, FileNotFoundError) as exc:
-        log.error(f"record failed: {exc}")
+        log.error(f"refused: {exc}")
         return REFUSED
     return OK
 

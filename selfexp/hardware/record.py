@@ -1,12 +1,16 @@
 """mode=record: a checkpoint's deterministic rollout in simulation, written as a joint-angle tape.
 
-The tape holds the recorded robot's absolute joint angles (radians, from the env's `joint_pos`, not the
-normalised observation the authors' tape held). They are checked against the hardware robot's joint
-ranges, and every joint that leaves them is reported with the amount.
+The rollout runs in the env the run was trained in: robot model, episode length, reset noise and the
+behaviour's reward weights come from the run's saved training config (`rundir.read_train_config`), not
+from today's defaults. The tape holds the recorded robot's absolute joint angles (radians, from the env's
+`joint_pos`, not the normalised observation the authors' tape held). They are checked against the hardware
+robot's joint ranges, and then exactly as play will check them: converted to counts with the calibration
+the tape will be played with, against its windows and the step bound.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable
@@ -16,13 +20,33 @@ from pathlib import Path
 import numpy as np
 
 import robot_assets
-from selfexp import rundir
-from selfexp.hardware.config import RecordConfig
+from selfexp import rundir, runlock
+from selfexp.envs.rewards import BehaviorConfig
+from selfexp.hardware.calibration import Calibration, bundled_calibration_path, load_calibration
+from selfexp.hardware.config import RecordConfig, SafetyConfig
 from selfexp.hardware.errors import RecordError
+from selfexp.hardware.replay import plan
+from selfexp.hardware.safety import PreflightReport
 from selfexp.hardware.tape import Tape, make_meta, save_tape
 
-# (checkpoint, manifest, steps, seed) -> (rollout arrays, seconds per step)
-Rollout = Callable[[rundir.Checkpoint, dict, int, int], tuple[dict[str, np.ndarray], float]]
+
+@dataclass(frozen=True)
+class RolloutEnv:
+    """The env a checkpoint is rolled out in: its behaviour and make_env's options, as the run was trained."""
+
+    behavior: BehaviorConfig | str
+    options: dict
+    # where the settings came from, for the log
+    source: str
+
+    def describe(self) -> dict:
+        """The settings as plain data, for the tape's meta."""
+        beh = self.behavior if isinstance(self.behavior, str) else dataclasses.asdict(self.behavior)
+        return {"behavior": beh, **self.options, "source": self.source}
+
+
+# (checkpoint, manifest, steps, seed, env) -> (rollout arrays, seconds per step)
+Rollout = Callable[[rundir.Checkpoint, dict, int, int, RolloutEnv], tuple[dict[str, np.ndarray], float]]
 
 
 @dataclass(frozen=True)
@@ -81,12 +105,60 @@ def find_checkpoint(source: str | os.PathLike, phase: str = "last") -> tuple[run
     return found[-1], manifest
 
 
-def simulate(checkpoint: rundir.Checkpoint, manifest: dict, steps: int, seed: int) -> tuple[dict, float]:
-    """The checkpoint's deterministic rollout in its own robot and behaviour (selfexp.envs)."""
+def train_env_options(tc) -> dict:
+    """make_env's options of a training config (selfexp.config.TrainConfig), as the training runner sets them."""
+    return {
+        "max_episode_steps": tc.profile.max_episode_steps,
+        "terminate_on_fall": tc.robot.terminate_on_fall,
+        "reset_noise_scale": tc.robot.reset_noise_scale,
+        "xml_path": tc.robot.xml_path,
+    }
+
+
+def rollout_env(checkpoint: rundir.Checkpoint, manifest: dict) -> RolloutEnv:
+    """The env the checkpoint was trained in, read from the run's saved training config.
+
+    A run without a saved config (written by hand, or by a selfexp before configs were saved) falls back to
+    the robot's and behaviour's defaults, and says so."""
+    from omegaconf import OmegaConf
+
+    from selfexp.config import TrainConfig
+
+    run = checkpoint.run
+    try:
+        saved = rundir.read_train_config(run)
+    except rundir.RunDirError as exc:
+        raise RecordError(str(exc)) from None
+    if not saved:
+        return RolloutEnv(checkpoint.behavior, {}, "defaults (the run has no saved training config)")
+    path = rundir.train_config_path(run)
+    # the rollout runs on the CPU whatever device the run trained on
+    saved = {**saved, "device": "cpu"}
+    try:
+        tc = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), saved))
+    except Exception as exc:  # omegaconf's errors, or a schema's ValueError wrapped in one
+        raise RecordError(
+            f"{path}: the run's saved training config does not fit this selfexp ({str(exc).strip().splitlines()[0]})"
+        ) from None
+    if tc.robot.name != manifest["robot"]["name"]:
+        raise RecordError(
+            f"{path}: trained robot {tc.robot.name!r} differs from the manifest's {manifest['robot']['name']!r}"
+        )
+    if checkpoint.behavior not in tc.behaviors:
+        raise RecordError(f"{path}: no config for behaviour {checkpoint.behavior!r} of {checkpoint.name}")
+    return RolloutEnv(tc.behaviors[checkpoint.behavior], train_env_options(tc), str(path))
+
+
+def simulate(
+    checkpoint: rundir.Checkpoint, manifest: dict, steps: int, seed: int, env_settings: RolloutEnv
+) -> tuple[dict, float]:
+    """The checkpoint's deterministic rollout in the env it was trained in (selfexp.envs)."""
     from selfexp.envs import deterministic_rollout, make_env
 
     policy = rundir.load_actor(checkpoint.path, manifest)
-    env = make_env(manifest["robot"]["name"], checkpoint.behavior, num_envs=1, seed=seed)
+    env = make_env(
+        manifest["robot"]["name"], env_settings.behavior, num_envs=1, seed=seed, **env_settings.options
+    )
     try:
         data = deterministic_rollout(env, policy, steps, seed)
         return data, float(env.control_dt)
@@ -129,11 +201,38 @@ def default_tape_path(checkpoint: rundir.Checkpoint) -> Path:
     return checkpoint.run / "tapes" / f"{checkpoint.name}.npz"
 
 
+def writable_or_error(path: Path, default: bool) -> None:
+    """Refuse, before any work, a tape path in a folder that cannot be written (a read-only run directory)."""
+    if path.is_dir():
+        raise RecordError(f"tape={path}: is a folder; give a file name such as {path / 'tape.npz'}")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        hint = "; pass tape=<path> to write it elsewhere" if default else ""
+        raise RecordError(f"{path}: cannot write the tape, {folder} is not writable{hint}")
+
+
 def record(
-    cfg: RecordConfig, out: str = "", *, rollout: Rollout = simulate, log=print
-) -> tuple[Path, Tape, list[RangeExcursion]]:
-    """Roll out a checkpoint, write its tape and report joints outside the hardware robot's ranges."""
+    cfg: RecordConfig,
+    out: str = "",
+    *,
+    calibration: str = "",
+    safety: SafetyConfig | None = None,
+    rollout: Rollout = simulate,
+    log=print,
+) -> tuple[Path, Tape, list[RangeExcursion], PreflightReport]:
+    """Roll out a checkpoint, write its tape, and check it as play will (calibration windows, step bound).
+
+    `calibration` and `safety` are the ones the tape will be played with (empty: play's default calibration).
+    """
+    safety = safety or SafetyConfig()
     checkpoint, manifest = find_checkpoint(cfg.source, cfg.phase)
+    writer = runlock.active_writer(checkpoint.run)
+    if writer:
+        log(
+            f"{checkpoint.run} is still being written ({writer}); recording {checkpoint.name}, finished so far"
+        )
     joint_names = tuple(manifest["robot"]["joint_names"])
     hw_joints = robot_assets.constants(cfg.hardware_robot).JOINT_NAMES
     missing = [j for j in joint_names if j not in hw_joints]
@@ -142,10 +241,16 @@ def record(
             f"{checkpoint.path}: robot {manifest['robot']['name']!r} has joints with no counterpart on "
             f"{cfg.hardware_robot}: {', '.join(missing)}"
         )
+    cal: Calibration = load_calibration(calibration or bundled_calibration_path())
+    cal.column_order(joint_names)  # the tape's joints must be the calibration's, as play requires
+    path = Path(out) if out else default_tape_path(checkpoint)
+    writable_or_error(path, default=not out)
+    env_settings = rollout_env(checkpoint, manifest)
     log(
-        f"recording {checkpoint.path} ({checkpoint.behavior}, cycle {checkpoint.cycle}): {cfg.steps} steps, seed {cfg.seed}"
+        f"recording {checkpoint.path} ({checkpoint.behavior}, cycle {checkpoint.cycle}): {cfg.steps} steps, "
+        f"seed {cfg.seed}; env settings from {env_settings.source}"
     )
-    data, dt = rollout(checkpoint, manifest, cfg.steps, cfg.seed)
+    data, dt = rollout(checkpoint, manifest, cfg.steps, cfg.seed, env_settings)
     meta = make_meta(
         manifest["robot"]["name"],
         str(checkpoint.path.resolve()),
@@ -155,13 +260,20 @@ def record(
         phase_index=checkpoint.index,
         steps=cfg.steps,
         seed=cfg.seed,
+        env=env_settings.describe(),
     )
     tape, cut = tape_from_rollout(data, dt, joint_names, meta)
     if cut is not None:
         log(f"the episode ended at step {cut}: the tape keeps its first {cut} frames")
     excursions = range_excursions(tape, cfg.hardware_robot)
     tape.meta["range_excursions"] = [str(e) for e in excursions]
-    path = save_tape(Path(out) if out else default_tape_path(checkpoint), tape)
+    _, report = plan(tape, cal, safety)
+    tape.meta["calibration"] = cal.source
+    tape.meta["preflight"] = report.lines()
+    try:
+        save_tape(path, tape)
+    except OSError as exc:
+        raise RecordError(f"{path}: cannot write the tape ({exc.strerror or exc})") from None
     log(
         f"wrote {path}: {tape.num_frames} frames x {len(joint_names)} joints, dt {dt:.4f} s ({tape.duration_s:.1f} s)"
     )
@@ -171,4 +283,22 @@ def record(
             log(f"  {e}")
     else:
         log(f"every joint stays inside {cfg.hardware_robot}'s ranges")
-    return path, tape, excursions
+    for line in report.lines():
+        log(f"  {line}")
+    if report.ok:
+        log(f"play check: every frame inside the windows of {cal.source} and the step bound")
+        log(
+            f"play it with: python hardware_replay/play.py tape={path}"
+            + (f" calibration={calibration}" if calibration else "")
+        )
+    elif report.clamped_frames:
+        log(
+            f"play check: play with safety.on_violation=clamp clamps {report.clamped_frames} frames (listed above)"
+        )
+    else:
+        log(
+            f"play check: play with {cal.source} would refuse this tape: {len(report.violations)} limit "
+            "violation(s) (listed above); record another checkpoint, use another calibration, or play with "
+            "safety.on_violation=clamp"
+        )
+    return path, tape, excursions, report
