@@ -190,3 +190,24 @@ def test_record_of_a_run_still_being_written_says_so_and_records(tmp_path):
     assert f"{run} is still being written (pid {os.getpid()} on host " in out.stdout
     assert "Traceback" not in out.stdout + out.stderr
     assert load_tape(tape).num_frames == 20
+
+
+def test_ctrl_c_during_a_recording_is_one_line_and_writes_no_tape(tmp_path):
+    run = synthetic_run(tmp_path)
+    tape = tmp_path / "t.npz"
+    proc = app(
+        tmp_path, "mode=record", f"record.source={run}", "record.steps=200000", f"tape={tape}", wait=False
+    )
+    seen = []
+    for line in proc.stdout:
+        seen.append(line)
+        if "recording" in line:
+            break
+    time.sleep(1.0)  # inside the rollout
+    proc.send_signal(signal.SIGINT)
+    rest, _ = proc.communicate(timeout=60)
+    text = "".join(seen) + rest
+    assert proc.returncode == 130, text
+    assert "Traceback" not in text
+    assert "interrupted (Ctrl-C): nothing was sent to the servos and no tape was written" in text
+    assert not tape.exists() and not list(tmp_path.glob("t.npz*"))

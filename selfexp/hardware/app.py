@@ -18,8 +18,9 @@ from selfexp.hardware.tape import bundled_tape_path, load_tape
 
 log = logging.getLogger("selfexp.hardware")
 
-# exit codes: the replay completed / stopped part-way (fault, Ctrl-C) / refused before anything moved
-OK, STOPPED, REFUSED = 0, 1, 2
+# exit codes: the replay completed / stopped part-way (fault, Ctrl-C) / refused before anything moved /
+# Ctrl-C before streaming began or during a recording (as the training app)
+OK, STOPPED, REFUSED, INTERRUPTED = 0, 1, 2, 130
 
 
 def open_bus(cfg: ReplayAppConfig, calibration: Calibration) -> ServoBus:
@@ -123,7 +124,12 @@ def main(cfg: DictConfig) -> int:
     except ValueError as exc:
         log.error(f"refused: {exc}")
         return REFUSED
-    return run(config)
+    try:
+        return run(config)
+    except KeyboardInterrupt:
+        # outside streaming (which defers the signal until torque off): loading, pre-flight or a recording
+        log.error("interrupted (Ctrl-C): nothing was sent to the servos and no tape was written")
+        return INTERRUPTED
 
 
 def run(cfg: ReplayAppConfig) -> int:
