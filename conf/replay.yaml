@@ -9,7 +9,7 @@ defaults:
 mode: play
 # play: tape to stream, empty = the bundled demo tape; record: output path, empty = <run>/tapes/<checkpoint>.npz
 tape: ""
-# servo calibration YAML; empty = the bundled example for quadruped_hw (selfexp/data/)
+# servo calibration YAML; empty = the bundled example for quadruped_hw (selfexp/data/); record checks the tape against it
 calibration: ""
 # /dev/ttyUSB0, a pseudo-terminal, or a pyserial URL; empty = the simulated servo chain
 port: ""
@@ -48,7 +48,7 @@ sim:
   seed: 0
 
 record:
-  # run directory or checkpoint folder
+  # run directory or checkpoint folder; the rollout's env settings come from the run's saved config
   source: ""
   # last | phase index | checkpoint folder name
   phase: last

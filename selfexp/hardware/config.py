@@ -145,7 +145,7 @@ class ReplayAppConfig:
     mode: Mode = Mode.play
     # play: the tape to stream (empty = the bundled demo tape); record: where to write (empty = <run>/tapes/)
     tape: str = ""
-    # servo calibration YAML (empty = the bundled example for quadruped_hw)
+    # servo calibration YAML (empty = the bundled example for quadruped_hw); record checks the tape against it
     calibration: str = ""
     # serial device (/dev/ttyUSB0, a pty) or pyserial URL; empty = the simulated servo chain
     port: str = ""
