@@ -23,6 +23,9 @@ runs_root: runs
 device: cpu
 
 hydra:
+  # no per-invocation .hydra/ in the run: the run keeps its own config.yaml, written once with its manifest,
+  # so a refused command leaves every file of the run as it was
+  output_subdir: null
   run:
     # deterministic, so rerunning the same command resumes the same run
     dir: ${runs_root}/${robot.name}/${curriculum.name}/${profile.name}/seed_${seed}

@@ -7,6 +7,10 @@ wrong type fails at start-up with Hydra's own error. The app converts the compos
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import math
+import typing
 from dataclasses import dataclass, field
 
 from selfexp import dashboard
@@ -19,12 +23,66 @@ from selfexp.study import StudyConfig
 CARRY_MODES = ("actor", "actor_critic")
 COMPILE_BACKENDS = ("auto", "inductor", "aot_eager")
 ON_FAIL = ("revert", "accept")
+# `sequence`: every phase attempt's seed drawn from numpy's SeedSequence(seed) (independent streams across seeds);
+# `authors`: seed + 1000 cycle + 100 position + attempt (the authors' rule: neighbouring seeds share attempts)
+SEEDING = ("sequence", "authors")
+SEED_LIMIT = 2**32  # numpy's legacy seeding and MuJoCo's take 32-bit seeds
 
 
 def _require_choice(key: str, value: object, choices) -> None:
     """A one-line error naming the key, the bad value and the valid choices."""
     if value not in choices:
         raise ValueError(f"{key}={value!r}: choose one of {', '.join(choices)}")
+
+
+def _require_range(
+    key: str,
+    value: float | None,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    open_low: bool = False,
+) -> None:
+    """A one-line error unless `value` is a finite number in the allowed range (None passes: unset)."""
+    if value is None:
+        return
+    bounds = [f"> {low:g}" if open_low else f">= {low:g}"] if low is not None else []
+    bounds += [f"<= {high:g}"] if high is not None else []
+    if (
+        not math.isfinite(value)
+        or (low is not None and (value < low or (open_low and value == low)))
+        or (high is not None and value > high)
+    ):
+        raise ValueError(
+            f"{key}={value!r}: must be a finite number{' ' if bounds else ''}{' and '.join(bounds)}"
+        )
+
+
+def _require_not_nan(key: str, value: float) -> None:
+    if math.isnan(value):
+        raise ValueError(f"{key}=nan: must be a number (inf and -inf are allowed)")
+
+
+def check_device(key: str, value: str) -> None:
+    """Refuse a torch device that does not exist or is not available on this machine, in one line."""
+    import torch
+
+    try:
+        dev = torch.device(value)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"{key}={value!r}: not a torch device; use cpu, cuda or cuda:<index>") from None
+    if dev.type == "cpu":
+        return
+    if dev.type == "cuda":
+        n = torch.cuda.device_count()
+        if n == 0:
+            raise ValueError(
+                f"{key}={value!r}: no CUDA GPU is visible to torch on this machine; use {key}=cpu"
+            )
+        if dev.index is not None and dev.index >= n:
+            raise ValueError(f"{key}={value!r}: this machine has {n} CUDA GPU(s) (cuda:0 .. cuda:{n - 1})")
+        return
+    raise ValueError(f"{key}={value!r}: selfexp trains on cpu or cuda[:<index>]")
 
 
 @dataclass
@@ -41,6 +99,7 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         _require_choice("robot.name", self.name, TRAINABLE_ROBOTS)
+        _require_range("robot.reset_noise_scale", self.reset_noise_scale, low=0)
 
 
 @dataclass
@@ -108,6 +167,12 @@ class SACConfig:
 
     def __post_init__(self) -> None:
         _require_choice("sac.carry", self.carry, CARRY_MODES)
+        _require_range("sac.gamma", self.gamma, low=0, high=1, open_low=True)
+        for name in ("actor_lr", "critic_lr", "alpha_lr", "alpha_init"):
+            _require_range(f"sac.{name}", getattr(self, name), low=0, open_low=True)
+        _require_range("sac.target_entropy", self.target_entropy)
+        _require_range("sac.target_tau", self.target_tau, low=0, high=1, open_low=True)
+        _require_range("sac.grad_clip", self.grad_clip, low=0)
         if self.compile and self.vmap_qnets is False:
             raise ValueError(
                 "sac.vmap_qnets=false with sac.compile=true: TorchRL's one-after-the-other Q-net path changes "
@@ -157,6 +222,15 @@ class PlateauConfig:
             )
         if self.max_retries < 0:
             raise ValueError(f"plateau.max_retries={self.max_retries}: must be >= 0")
+        if self.max_steps < 1:
+            raise ValueError(f"plateau.max_steps={self.max_steps}: must be >= 1")
+        _require_range("plateau.rel_change", self.rel_change, low=0)
+        _require_range("plateau.std_coeff", self.std_coeff, low=0)
+        _require_not_nan("plateau.min_return", self.min_return)
+        _require_not_nan("plateau.pass_return", self.pass_return)
+        for group in ("min_return_by_behavior", "pass_return_by_behavior"):
+            for behavior, value in getattr(self, group).items():
+                _require_not_nan(f"plateau.{group}.{behavior}", value)
 
     def min_return_for(self, behavior: str) -> float:
         return float(self.min_return_by_behavior.get(behavior, self.min_return))
@@ -209,8 +283,12 @@ class ProfileConfig:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"profile.{name}={getattr(self, name)}: must be >= 1")
-        if self.updates_per_step < 0:
-            raise ValueError(f"profile.updates_per_step={self.updates_per_step}: must be >= 0")
+        if self.log_every < 1:
+            raise ValueError(f"profile.log_every={self.log_every}: must be >= 1")
+        for name in ("warmup_steps", "reference_steps", "threads"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"profile.{name}={getattr(self, name)}: must be >= 0")
+        _require_range("profile.updates_per_step", self.updates_per_step, low=0)
 
 
 @dataclass
@@ -232,14 +310,72 @@ class TrainConfig:
     device: str = "cpu"
     # the study a preset (+experiment=NAME) ran this job for; null outside a study
     study: StudyConfig | None = None
+    # how phase attempts get their seeds: `sequence` (SeedSequence spawn keys) or `authors` (seed + offsets)
+    seeding: str = "sequence"
 
     def __post_init__(self) -> None:
+        if not 0 <= self.seed < SEED_LIMIT:
+            raise ValueError(f"seed={self.seed}: must be >= 0 and < 2**32")
+        _require_choice("seeding", self.seeding, SEEDING)
+        check_device("device", self.device)
+        for group in ("min_return_by_behavior", "pass_return_by_behavior"):
+            unknown = sorted(set(getattr(self.plateau, group)) - set(self.behaviors))
+            if unknown:
+                raise ValueError(
+                    f"plateau.{group}: no behaviour named {', '.join(unknown)}; "
+                    f"configured: {', '.join(sorted(self.behaviors))}"
+                )
         missing = sorted(set(self.curriculum.behaviors) - set(self.behaviors))
         if missing:
             raise ValueError(
                 f"curriculum {self.curriculum.name!r} uses behaviour(s) {missing} that have no config; "
                 f"configured: {', '.join(sorted(self.behaviors))} (built in: {', '.join(BEHAVIORS)})"
             )
+
+
+def _schema_of(tp: object) -> tuple[str, type] | None:
+    """('one', C) for a dataclass-typed field (optional or not), ('each', C) for dict/list of dataclass C."""
+    args = [a for a in typing.get_args(tp) if a is not type(None)]
+    if dataclasses.is_dataclass(tp):
+        return "one", tp  # type: ignore[return-value]
+    origin = typing.get_origin(tp)
+    if origin in (dict, list) and args and dataclasses.is_dataclass(args[-1]):
+        return "each", args[-1]
+    if len(args) == 1 and dataclasses.is_dataclass(args[0]):
+        return "one", args[0]
+    return None
+
+
+def refuse_unknown_keys(cfg: object, schema_cls: type, prefix: str = "") -> None:
+    """Raise a one-line ValueError for any key of the composed config that `schema_cls` does not define.
+
+    Hydra's `+group.key=value` adds keys even to structured configs, and `OmegaConf.to_object` then sets them as
+    plain attributes on the dataclass, so a misspelt key (`+profile.cycle=1`) would be accepted silently."""
+    from omegaconf import DictConfig, ListConfig
+
+    if not isinstance(cfg, DictConfig):
+        return
+    hints = typing.get_type_hints(schema_cls)
+    names = [f.name for f in dataclasses.fields(schema_cls)]
+    for key in cfg.keys():
+        path = f"{prefix}{key}"
+        if key not in names:
+            close = difflib.get_close_matches(str(key), names, n=1)
+            hint = f"did you mean {prefix}{close[0]}?" if close else f"keys: {', '.join(names)}"
+            where = prefix.rstrip(".") or "the config"
+            raise ValueError(f"{path}: {where} has no key {key!r} ({hint})")
+        schema = _schema_of(hints[str(key)])
+        if schema is None:
+            continue
+        value = cfg._get_node(key)
+        if schema[0] == "one":
+            refuse_unknown_keys(value, schema[1], f"{path}.")
+        elif isinstance(value, DictConfig):
+            for k in value.keys():
+                refuse_unknown_keys(value._get_node(k), schema[1], f"{path}.{k}.")
+        elif isinstance(value, ListConfig):
+            for i, item in enumerate(value):
+                refuse_unknown_keys(item, schema[1], f"{path}[{i}].")
 
 
 def register_configs() -> None:

@@ -2,7 +2,7 @@
 
 Layout (see docs/run_directory.md):
 
-    <run>/.hydra/config.yaml          resolved Hydra config of the training job
+    <run>/config.yaml                 resolved config of the training job, written once with the manifest
     <run>/manifest.json               schema version, robot, network, curriculum, phases with status
     <run>/phases/p003_c01_walk_a0/    one folder per attempt, published atomically:
         actor.safetensors             PolicyNet state dict (selfexp.policy)
@@ -16,10 +16,12 @@ Nothing here is loaded with pickle.
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import os
 import shutil
+import typing
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,7 @@ import torch
 
 from selfexp.io import (
     atomic_publish_dir,
+    atomic_write_bytes,
     atomic_write_json,
     load_npz,
     load_tensors,
@@ -41,6 +44,9 @@ from selfexp.policy import NetworkSpec, PolicyNet
 SCHEMA_VERSION = 1
 RUN_KIND = "selfexp-run"
 MANIFEST = "manifest.json"
+CONFIG_FILE = "config.yaml"
+# where runs made before the run kept its own config copy have it (Hydra rewrote it on every invocation)
+LEGACY_CONFIG = Path(".hydra") / "config.yaml"
 PHASES_DIR = "phases"
 ACTOR_FILE = "actor.safetensors"
 CRITIC_FILE = "critic.safetensors"
@@ -94,22 +100,117 @@ def is_run_dir(path: str | os.PathLike) -> bool:
     return manifest_path(path).is_file()
 
 
+_MISSING = object()
+
+
+def _type_name(types: tuple[type, ...]) -> str:
+    return " or ".join("null" if t is type(None) else t.__name__ for t in types)
+
+
+def _check_keys(d: Any, spec: Mapping[str, tuple[type, ...]], where: str) -> None:
+    """Every key of `spec` present in `d` with one of its types (bool never passes for int)."""
+    if not isinstance(d, dict):
+        raise RunDirError(f"{where} should be an object, not {type(d).__name__}")
+    for key, types in spec.items():
+        value = d.get(key, _MISSING)
+        if value is _MISSING:
+            raise RunDirError(f"{where} is missing key {key!r}")
+        ok = isinstance(value, types) and not (isinstance(value, bool) and bool not in types)
+        if not ok:
+            raise RunDirError(
+                f"{where} key {key!r} should be {_type_name(types)}, not {type(value).__name__} ({value!r:.40})"
+            )
+
+
+_INT, _STR, _OPT_STR = (int,), (str,), (str, type(None))
+_ROBOT_KEYS = {"name": _STR, "obs_dim": _INT, "action_dim": _INT, "joint_names": (list,)}
+_NETWORK_KEYS = {"obs_dim": _INT, "act_dim": _INT, "depth": _INT, "width": _INT, "activation": _STR}
+_CURRICULUM_KEYS = {"name": _STR, "behaviors": (list,), "cycles": _INT}
+_PHASE_KEYS = {"index": _INT, "cycle": _INT, "behavior": _STR, "status": _STR, "checkpoint": _OPT_STR,
+               "attempts": (list,)}  # fmt: skip
+_ATTEMPT_KEYS = {"attempt": _INT, "status": _STR, "checkpoint": _STR}
+
+
+@dataclass(frozen=True)
+class RunManifest:
+    """The typed record of a run's manifest.json: what every app may rely on (other keys are optional)."""
+
+    schema_version: int
+    kind: str
+    status: str
+    seed: int
+    robot: dict
+    network: dict
+    curriculum: dict
+    phases: list
+    next_phase: int
+    incoming: str | None
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str | os.PathLike = MANIFEST) -> RunManifest:
+        """Check every required key and type, naming the first missing or wrong one (RunDirError)."""
+        where = f"{source}: manifest"
+        hints = typing.get_type_hints(cls)
+        spec = {f.name: typing.get_args(hints[f.name]) or (hints[f.name],) for f in fields(cls)}
+        _check_keys(d, {"kind": _STR, "schema_version": _INT}, where)
+        if d["kind"] != RUN_KIND:
+            raise RunDirError(f"{source}: not a selfexp run manifest (kind={d['kind']!r})")
+        if d["schema_version"] != SCHEMA_VERSION:
+            raise RunDirError(
+                f"{source}: run directory schema version {d['schema_version']} is not supported "
+                f"(this selfexp reads version {SCHEMA_VERSION})"
+            )
+        _check_keys(d, spec, where)
+        _check_keys(d["robot"], _ROBOT_KEYS, f"{where} robot")
+        _check_keys(d["network"], _NETWORK_KEYS, f"{where} network")
+        _check_keys(d["curriculum"], _CURRICULUM_KEYS, f"{where} curriculum")
+        for i, phase in enumerate(d["phases"]):
+            _check_keys(phase, _PHASE_KEYS, f"{where} phases[{i}]")
+            for j, attempt in enumerate(phase["attempts"]):
+                _check_keys(attempt, _ATTEMPT_KEYS, f"{where} phases[{i}].attempts[{j}]")
+        return cls(**{k: d[k] for k in spec})
+
+
 def read_manifest(run: str | os.PathLike) -> dict:
-    """Read and validate a run's manifest (schema version and kind)."""
+    """Read a run's manifest and check it against RunManifest (kind, schema version, every required key and
+    type); a missing, truncated or incomplete manifest is one RunDirError line naming the file."""
     run = Path(run)
     path = manifest_path(run)
     if not path.is_file():
         raise RunDirError(f"{run}: not a selfexp run directory (no {MANIFEST})")
-    manifest = read_json(path)
-    if manifest.get("kind") != RUN_KIND:
-        raise RunDirError(f"{path}: not a selfexp run manifest (kind={manifest.get('kind')!r})")
-    version = manifest.get("schema_version")
-    if version != SCHEMA_VERSION:
-        raise RunDirError(
-            f"{path}: run directory schema version {version} is not supported "
-            f"(this selfexp reads version {SCHEMA_VERSION})"
-        )
+    try:
+        manifest = read_json(path)
+    except ValueError as exc:  # read_json names the file and the JSON error
+        raise RunDirError(f"{exc} (a truncated or edited manifest)") from None
+    except OSError as exc:
+        raise RunDirError(f"{path}: unreadable manifest ({exc.strerror})") from None
+    RunManifest.from_dict(manifest, path)
     return manifest
+
+
+def train_config_path(run: str | os.PathLike) -> Path:
+    """The run's saved training config: its own copy, or Hydra's `.hydra/config.yaml` for older runs."""
+    own = Path(run) / CONFIG_FILE
+    return own if own.is_file() or not (Path(run) / LEGACY_CONFIG).is_file() else Path(run) / LEGACY_CONFIG
+
+
+def read_train_config(run: str | os.PathLike) -> dict:
+    """The run's saved training config as plain data; {} when the run has none."""
+    import yaml
+
+    path = train_config_path(run)
+    if not path.is_file():
+        return {}
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise RunDirError(f"{path}: unreadable saved config ({str(exc).splitlines()[0]})") from None
+    return data if isinstance(data, dict) else {}
+
+
+def write_train_config(run: str | os.PathLike, text: str) -> None:
+    """Save the run's config copy (once, beside a new manifest; later commands never rewrite it)."""
+    atomic_write_bytes(Path(run) / CONFIG_FILE, text.encode())
 
 
 def write_manifest(run: str | os.PathLike, manifest: Mapping[str, Any]) -> None:
@@ -181,14 +282,30 @@ def write_checkpoint(
             save_npz(tmp / REFERENCE_FILE, **reference)
         atomic_write_json(tmp / META_FILE, {"schema_version": SCHEMA_VERSION, **dict(meta)})
         atomic_publish_dir(tmp, final)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            tensors = [*actor.values(), *(critic or {}).values()]
+            need = sum(t.numel() * t.element_size() for t in tensors)
+            need += sum(np.asarray(a).nbytes for a in (reference or {}).values()) + 64 * 1024
+            free = shutil.disk_usage(run).free
+            raise RunDirError(
+                f"{final}: disk full while writing the checkpoint (it needs about {_mb(need)}, "
+                f"{_mb(free)} free); the manifest is intact: free some space and rerun the same command to resume"
+            ) from None
         raise
     return final
 
 
+def _mb(n: int) -> str:
+    return f"{n / 2**20:.1f} MiB"
+
+
 def clean_partial(run: str | os.PathLike) -> None:
-    """Remove temporary folders a killed run left behind (they were never published)."""
+    """Remove temporary files and folders a killed run left behind (they were never published)."""
+    for name in (MANIFEST, CONFIG_FILE):
+        for tmp in Path(run).glob(f".{name}.*.tmp"):
+            tmp.unlink(missing_ok=True)
     phases = Path(run) / PHASES_DIR
     if phases.is_dir():
         for p in phases.iterdir():

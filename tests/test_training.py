@@ -30,7 +30,10 @@ def test_smoke_profile_end_to_end_and_checkpoints_reproduce_their_reference_stat
     assert [p["cycle"] for p in m["phases"]] == [0, 0, 0, 1, 1, 1]
     assert m["robot"]["name"] == "quadruped" and m["robot"]["obs_dim"] == 36
     assert m["network"]["hidden_layers"] == ["hidden_0", "hidden_1"]
-    assert (smoke_run / ".hydra" / "config.yaml").is_file()
+    # the run's own copy of its config; Hydra writes no per-invocation copy into the run
+    assert rundir.read_train_config(smoke_run)["profile"]["name"] == "smoke"
+    assert rundir.train_config_path(smoke_run) == smoke_run / rundir.CONFIG_FILE
+    assert not (smoke_run / ".hydra").exists()
     assert set(m["random_returns"]) == {"walk", "wiggle", "bob"}
     ckpts = rundir.checkpoints(smoke_run)
     assert len(ckpts) == 6
@@ -197,12 +200,29 @@ def test_killed_or_interrupted_run_resumes_without_training_a_phase_twice(tmp_pa
 
 def test_unreachable_threshold_retries_with_new_seeds_then_reverts(tmp_path):
     run_dir = tmp_path / "run"
-    run_app(
+    proc = run_app(
         "launch/train.py", "profile=smoke", "logger=none", "profile.cycles=1", "curriculum=walk_only",
         "plateau.pass_return=1e9", f"hydra.run.dir={run_dir}", cwd=tmp_path,
     )  # fmt: skip
     m = rundir.read_manifest(run_dir)
     assert [p["outcome"] for p in m["phases"]] == ["reverted"] * 3
+    # every failed attempt is announced, in the terminal and in train.log, with its reason and return
+    log = (run_dir / "train.log").read_text()
+    for p in m["phases"]:
+        for a in p["attempts"]:
+            then = "retrying with a new seed" if a["attempt"] < 2 else "no retries left"
+            line = (
+                f"selfexp: phase {p['index']} (cycle 0, walk) attempt {a['attempt']} failed: {a['reason']}, "
+                f"return {a['final_return']:.1f}; {then}"
+            )
+            assert line in proc.stdout and line in log
+    # the closing table: best and final attempt of each phase, and none kept (the phase reverted)
+    rows = [ln.split() for ln in summary_table(m).splitlines()[2:]]
+    for row, p in zip(rows, m["phases"], strict=True):
+        best = max(p["attempts"], key=lambda a: a["final_return"])
+        assert row[5] == f"a{best['attempt']}:{best['final_return']:.1f}"
+        assert row[6] == f"a2:{p['attempts'][-1]['final_return']:.1f}"
+        assert row[7] == "none"
     for p in m["phases"]:
         assert [a["attempt"] for a in p["attempts"]] == [0, 1, 2]
         assert len({a["seed"] for a in p["attempts"]}) == 3
@@ -469,6 +489,34 @@ def test_inductor_without_a_cxx_compiler_says_so_and_auto_falls_back(tmp_path):
     proc = run_app("launch/train.py", "profile=smoke", "profile.cycles=1", "logger=none", "sac.compile=true",
                    f"runs_root={tmp_path}", cwd=tmp_path, CXX=missing)  # fmt: skip
     assert "SAC loss compiled with aot_eager" in proc.stdout + proc.stderr
+
+
+def test_no_two_runs_of_a_seed_sweep_share_a_stream(smoke_run):
+    from selfexp.training.runner import baseline_seed, phase_seed
+
+    def streams(rule: str) -> list[int]:
+        out = []
+        for seed in range(10):
+            out += [baseline_seed(seed, position, rule) for position in range(3)]
+            out += [
+                phase_seed(seed, c, pos, a, rule) for c in range(10) for pos in range(3) for a in range(3)
+            ]
+        return out
+
+    drawn = streams("sequence")
+    assert len(set(drawn)) == len(drawn)
+    assert all(0 <= s < 2**32 for s in drawn)
+    # the authors' rule, kept as `seeding=authors`: seed 1's attempt 0 is seed 0's attempt 1
+    assert phase_seed(1, 0, 0, 0, "authors") == phase_seed(0, 0, 0, 1, "authors") == 1
+    # the run records the rule and every seed it drew from it
+    m = rundir.read_manifest(smoke_run)
+    assert m["seeding"] == "sequence"
+    assert m["random_return_seeds"] == {
+        b: baseline_seed(0, i, "sequence") for i, b in enumerate(("walk", "wiggle", "bob"))
+    }
+    for ck in rundir.checkpoints(smoke_run):
+        want = phase_seed(0, ck.cycle, ck.index % 3, ck.attempt, "sequence")
+        assert ck.meta["seed"] == want == int(ck.reference()["seed"])
 
 
 def test_random_policy_baseline_depends_on_the_run_seed_only(tmp_path):

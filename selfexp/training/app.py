@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
+import errno
 import logging
+import os
+from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from selfexp.config import TrainConfig
+from selfexp.config import TrainConfig, refuse_unknown_keys
 
 log = logging.getLogger("selfexp.train")
 
 
 def to_train_config(cfg: DictConfig) -> TrainConfig:
-    """Convert the composed config to dataclasses, turning a bad value into a one-line error."""
+    """Convert the composed config to dataclasses, turning a bad value or an unknown key into a one-line error."""
     try:
+        refuse_unknown_keys(cfg, TrainConfig)
         out = OmegaConf.to_object(cfg)
     except Exception as exc:  # omegaconf wraps the dataclass' ValueError in its own error type
         msg = str(exc).strip().splitlines()[0]
@@ -33,22 +37,32 @@ def train(cfg: DictConfig) -> dict:
     from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
-    tc = to_train_config(cfg)
     hc = HydraConfig.get()
-    run_dir = hc.runtime.output_dir
+    run_dir = Path(hc.runtime.output_dir)
     group = None
     if hc.mode == RunMode.MULTIRUN:
-        from pathlib import Path
-
         group = Path(hc.sweep.dir).name
     try:
+        tc = to_train_config(cfg)
         # the first Ctrl-C stops at the end of the current collector batch, the second at once; once stopped,
         # the app only exits, and ignores further Ctrl-C
         with interrupt.stop_at_safe_points(then_exit=True):
             return CurriculumRunner(tc, run_dir, group=group, echo=log.info).run()
+    except SystemExit:
+        _discard_if_empty(run_dir)
+        raise
     except (RunDirError, RunConfigMismatch, CompilerMissing) as exc:
         # problems the user can fix (a run directory of another run, no C++ compiler): one line, no traceback
+        _discard_if_empty(run_dir)
         raise SystemExit(f"selfexp: {exc}") from None
+    except OSError as exc:
+        if exc.errno not in _USER_FIXABLE_ERRNOS:
+            raise
+        # a read-only or full file system: the file and the reason; the manifest is only ever replaced whole
+        where = f"{exc.filename}: " if exc.filename else ""
+        raise SystemExit(
+            f"selfexp: {where}{exc.strerror}; fix it and rerun the same command to resume"
+        ) from None
     except BaseException as exc:
         # a KeyboardInterrupt, or what a library made of one (see selfexp.interrupt)
         if not interrupt.was_interrupted(exc):
@@ -57,3 +71,14 @@ def train(cfg: DictConfig) -> dict:
             f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})"
         )
         raise SystemExit(130) from None
+
+
+_USER_FIXABLE_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT)
+
+
+def _discard_if_empty(run_dir: Path) -> None:
+    """Remove the folder Hydra made for a command that was refused before writing anything into it."""
+    try:
+        os.rmdir(run_dir)  # only ever removes an empty folder
+    except OSError:
+        pass

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import yaml
 from tqdm import tqdm
 
 from selfexp import dashboard, interrupt, rundir
@@ -21,6 +22,7 @@ from selfexp.envs import BatchedMujocoEnv, deterministic_rollout, make_env
 from selfexp.io import load_tensors
 from selfexp.policy import PolicyNet
 from selfexp.robots import observation_layout
+from selfexp.runlock import RunLock
 from selfexp.training.compile import resolve_backend
 from selfexp.training.plateau import PlateauDetector, PlateauStats
 from selfexp.training.sac import NonFiniteLoss, SACAgent, make_agent, make_replay_buffer, network_spec
@@ -58,9 +60,79 @@ class AttemptResult:
     history: list[tuple[int, float]] = field(default_factory=list)
 
 
-def phase_seed(seed: int, cycle: int, position: int, attempt: int) -> int:
-    """The authors' deterministic phase offset: seed + 1000 cycle + 100 position + attempt."""
-    return seed + 1000 * cycle + 100 * position + attempt
+def _spawned_seed(seed: int, *key: int) -> int:
+    """A 32-bit seed of its own stream: SeedSequence(seed) with a spawn key, independent across seeds and keys."""
+    return int(np.random.SeedSequence(seed, spawn_key=key).generate_state(1, np.uint32)[0])
+
+
+# first spawn-key word: which kind of seed, so a phase seed and a baseline seed never share a key
+_PHASE_KEY, _BASELINE_KEY = 0, 1
+
+
+def phase_seed(seed: int, cycle: int, position: int, attempt: int, rule: str = "sequence") -> int:
+    """The seed of one phase attempt (its env, collector, torch and reference episode).
+
+    `sequence`: drawn from SeedSequence(seed) with spawn key (cycle, position, attempt); `authors`: their
+    offset rule seed + 1000 cycle + 100 position + attempt, under which runs with neighbouring seeds share
+    attempts (seed 1's attempt 0 is seed 0's attempt 1)."""
+    if rule == "authors":
+        return seed + 1000 * cycle + 100 * position + attempt
+    return _spawned_seed(seed, _PHASE_KEY, cycle, position, attempt)
+
+
+def baseline_seed(seed: int, position: int, rule: str = "sequence") -> int:
+    """The seed of the random-policy baseline of the curriculum's `position`-th distinct behaviour."""
+    if rule == "authors":
+        return seed + 7
+    return _spawned_seed(seed, _BASELINE_KEY, position)
+
+
+# settings a resume may change: where and how the job runs, not what it trains (profile.cycles extends the run)
+RESUMABLE_KEYS = (
+    "logger",
+    "runs_root",
+    "device",
+    "profile.cycles",
+    "profile.threads",
+    "profile.log_every",
+    "profile.keep_cores_awake",
+    "profile.compile_env",
+    "sac.compile",
+    "sac.compile_backend",
+    "sac.vmap_qnets",
+)
+# what a saved config that predates a key did (runs made before `seeding` existed used the authors' rule)
+_LEGACY_VALUES = {"seeding": "authors"}
+
+
+def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(d, dict):
+        return {prefix.rstrip("."): d}
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(_flatten(v, f"{prefix}{k}.") if isinstance(v, dict) and v else {f"{prefix}{k}": v})
+    return out
+
+
+def _resumable(key: str) -> bool:
+    return any(key == r or key.startswith(r + ".") for r in RESUMABLE_KEYS)
+
+
+def config_changes(saved: dict, now: dict, accepted: list[dict] = ()) -> tuple[dict, dict]:
+    """(refused, accepted) differences {key: [run's value, this command's value]} between a run's saved config
+    (with the changes accepted on earlier resumes applied) and this command's."""
+    before = _flatten(saved)
+    for record in accepted:
+        before.update({k: v[1] for k, v in record.get("changes", {}).items()})
+    after = _flatten(now)
+    refused, ok = {}, {}
+    for key in sorted(set(before) | set(after)):
+        old = before.get(key, _LEGACY_VALUES.get(key))
+        new = after.get(key)
+        if old == new or (key not in before and new is None) or key not in after:
+            continue  # equal, a new key left unset, or a key this selfexp no longer has
+        (ok if _resumable(key) else refused)[key] = [old, new]
+    return refused, ok
 
 
 class CurriculumRunner:
@@ -124,23 +196,51 @@ class CurriculumRunner:
             "carry": c.sac.carry,
         }
 
+    def _config_data(self) -> dict:
+        return dataclasses.asdict(self.cfg)
+
+    def _check_resume(self) -> tuple[dict, dict] | None:
+        """Refuse (RunDirError / RunConfigMismatch) a run directory this command may not continue; reads only.
+
+        Returns (manifest, accepted setting changes) of an existing run, None for a new one."""
+        if not rundir.is_run_dir(self.run_dir):
+            return None
+        m = rundir.read_manifest(self.run_dir)
+        where = f"{self.run_dir}"
+        rundir.check_compatible(m, robot=self.robot.name, network=self.spec, source=where)
+        saved = m["curriculum"]
+        if saved["behaviors"] != list(self.cfg.curriculum.behaviors) or m["seed"] != self.cfg.seed:
+            raise RunConfigMismatch(
+                f"{where}: holds curriculum {saved['name']} {saved['behaviors']} seed {m['seed']}, not "
+                f"{self.cfg.curriculum.name} {list(self.cfg.curriculum.behaviors)} seed {self.cfg.seed}; "
+                "use another runs_root or hydra.run.dir"
+            )
+        saved_config = rundir.read_train_config(self.run_dir)  # {} for a run without a saved config
+        refused, accepted = config_changes(saved_config, self._config_data(), m.get("accepted_changes", []))
+        if saved_config and refused:
+            diffs = "; ".join(f"{k}: run {v[0]!r}, now {v[1]!r}" for k, v in refused.items())
+            raise RunConfigMismatch(
+                f"{where}: this command's settings differ from the run's ({diffs}); resume with the run's "
+                f"settings or use another hydra.run.dir (a resume may change: {', '.join(RESUMABLE_KEYS)})"
+            )
+        self._incoming_weights(m)  # a corrupt incoming checkpoint is refused here, before anything is written
+        return m, (accepted if saved_config else {})
+
     def _load_or_create_manifest(self) -> dict:
-        if rundir.is_run_dir(self.run_dir):
-            m = rundir.read_manifest(self.run_dir)
-            where = f"{self.run_dir}"
-            rundir.check_compatible(m, robot=self.robot.name, network=self.spec, source=where)
-            saved = m["curriculum"]
-            if saved["behaviors"] != list(self.cfg.curriculum.behaviors) or m["seed"] != self.cfg.seed:
-                raise RunConfigMismatch(
-                    f"{where}: holds curriculum {saved['name']} {saved['behaviors']} seed {m['seed']}, not "
-                    f"{self.cfg.curriculum.name} {list(self.cfg.curriculum.behaviors)} seed {self.cfg.seed}; "
-                    "use another runs_root or hydra.run.dir"
-                )
-            if saved["cycles"] != self.cfg.profile.cycles:
+        found = self._check_resume()
+        if found is not None:
+            m, accepted = found
+            if saved_cycles_differ := m["curriculum"]["cycles"] != self.cfg.profile.cycles:
                 # more cycles extend a run; the manifest records the new length
                 m["curriculum"]["cycles"] = self.cfg.profile.cycles
-                if m["status"] == "finished" and m["next_phase"] < self.total_phases:
-                    m["status"] = "running"
+            unfinished = m["status"] != "finished" or m["next_phase"] < self.total_phases
+            if accepted and unfinished:
+                # what this resume changed, so the manifest says which settings each part of the run had
+                m.setdefault("accepted_changes", []).append(
+                    {"at": rundir.now_iso(), "next_phase": m["next_phase"], "changes": accepted}
+                )
+            if saved_cycles_differ and m["status"] == "finished" and m["next_phase"] < self.total_phases:
+                m["status"] = "running"
             return m
         m = rundir.new_manifest(
             seed=self.cfg.seed,
@@ -149,11 +249,16 @@ class CurriculumRunner:
             curriculum=self._curriculum_info(),
             extra={
                 "profile": self.cfg.profile.name,
+                "seeding": self.cfg.seeding,
                 "total_env_steps": 0,
                 "random_returns": {},
+                "random_return_seeds": {},
                 "pending": None,
             },
         )
+        # the run's own copy of its settings, written once (a later command is compared with it, never
+        # rewrites it), before the manifest that makes the folder a run
+        rundir.write_train_config(self.run_dir, yaml.safe_dump(self._config_data(), sort_keys=False))
         rundir.write_manifest(self.run_dir, m)
         return m
 
@@ -167,12 +272,19 @@ class CurriculumRunner:
         # an explicit inductor without a C++ compiler fails here, before the run directory is written
         backend = resolve_backend(self.cfg.sac.compile_backend) if self.cfg.sac.compile else None
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        # a command that may not continue this run is refused before it takes the lock (the lock file's
+        # "pid host" is the one thing taking it rewrites), then the checks run again under the lock
+        self._check_resume()
+        with RunLock(self.run_dir):
+            return self._run_locked(backend)
+
+    def _run_locked(self, backend: str | None) -> dict:
+        rundir.clean_partial(self.run_dir)
         manifest = self._load_or_create_manifest()
         if manifest["status"] == "finished" and manifest["next_phase"] >= self.total_phases:
             self.echo(f"selfexp: run already finished ({len(manifest['phases'])} phases): {self.run_dir}")
             self.echo(summary_table(manifest))
             return manifest
-        rundir.clean_partial(self.run_dir)
         if manifest["next_phase"] > 0:
             self.echo(
                 f"selfexp: resuming {self.run_dir} at phase {manifest['next_phase']}/{self.total_phases}"
@@ -219,16 +331,18 @@ class CurriculumRunner:
 
     def _random_returns(self, manifest: dict) -> None:
         """A uniform random policy's mean episode return per behaviour, measured once per run."""
-        for b in dict.fromkeys(self.cfg.curriculum.behaviors):
+        for position, b in enumerate(dict.fromkeys(self.cfg.curriculum.behaviors)):
             if b in manifest["random_returns"]:
                 continue
-            env = self._make_env(b, num_envs=min(16, self.cfg.profile.num_envs), seed=self.cfg.seed + 7)
+            seed = baseline_seed(self.cfg.seed, position, self.cfg.seeding)
+            env = self._make_env(b, num_envs=min(16, self.cfg.profile.num_envs), seed=seed)
             # the random actions come from torch's global generator: seed it here (and restore it after), so
             # the baseline depends on the run's seed only, not on what consumed random numbers before
             with torch.no_grad(), torch.random.fork_rng():
-                torch.manual_seed(self.cfg.seed + 7)
+                torch.manual_seed(seed)
                 td = env.rollout(self.cfg.profile.max_episode_steps, break_when_any_done=False)
             manifest["random_returns"][b] = float(td["next", "reward"].sum(-2).mean())
+            manifest.setdefault("random_return_seeds", {})[b] = seed
             env.close()
             interrupt.check()
         rundir.write_manifest(self.run_dir, manifest)
@@ -238,10 +352,15 @@ class CurriculumRunner:
         if rel is None:
             return None, None
         path = self.run_dir / rel
-        actor = load_tensors(path / rundir.ACTOR_FILE)
-        critic = None
-        if self.cfg.sac.carry == "actor_critic" and (path / rundir.CRITIC_FILE).is_file():
-            critic = load_tensors(path / rundir.CRITIC_FILE)
+        try:
+            actor = load_tensors(path / rundir.ACTOR_FILE)
+            critic = None
+            if self.cfg.sac.carry == "actor_critic" and (path / rundir.CRITIC_FILE).is_file():
+                critic = load_tensors(path / rundir.CRITIC_FILE)
+        except (ValueError, FileNotFoundError) as exc:  # load_tensors names the file
+            raise rundir.RunDirError(
+                f"cannot resume: the next phase starts from {rel}, and {str(exc).splitlines()[0]}"
+            ) from None
         return actor, critic
 
     def _run_phase(self, manifest: dict) -> None:
@@ -256,7 +375,7 @@ class CurriculumRunner:
         actor_in, critic_in = self._incoming_weights(manifest)
         attempt = len(pending["attempts"])
         while attempt <= c.plateau.max_retries:
-            seed = phase_seed(c.seed, cycle, position, attempt)
+            seed = phase_seed(c.seed, cycle, position, attempt, c.seeding)
             rel = f"{rundir.PHASES_DIR}/{rundir.attempt_dirname(index, cycle, behavior, attempt)}"
             result = self._train_attempt(index, cycle, behavior, attempt, seed, actor_in, critic_in, manifest)
             reference = self._reference(behavior, result.actor, seed)
@@ -303,6 +422,11 @@ class CurriculumRunner:
             self._log({"phase/attempt_success": float(result.status == rundir.SUCCESS)}, manifest)
             if result.status == rundir.SUCCESS:
                 break
+            then = "retrying with a new seed" if attempt < c.plateau.max_retries else "no retries left"
+            self.echo(
+                f"selfexp: phase {index} (cycle {cycle}, {behavior}) attempt {attempt} failed: {result.reason}, "
+                f"return {result.final_return:.1f}; {then}"
+            )
             attempt += 1
         last = pending["attempts"][-1]
         if last["status"] == rundir.SUCCESS:
@@ -539,21 +663,35 @@ def _finite(v) -> bool:
         return False
 
 
-SUMMARY_COLUMNS = ("phase", "cycle", "behavior", "status", "attempts", "env_steps", "return", "random_return")
+SUMMARY_COLUMNS = (
+    "phase", "cycle", "behavior", "status", "attempts", "best", "final", "kept", "env_steps", "random_return",
+)  # fmt: skip
+
+
+def _attempt_cell(a: dict) -> str:
+    return f"a{a['attempt']}:{float(a['final_return']):.1f}"
 
 
 def summary_rows(manifest: dict) -> list[list]:
+    """One row per phase: its best and final attempt (attempt:return), the attempt kept (`none` when the phase
+    reverted to its incoming weights), and a random policy's return."""
     rows = []
     for ph in manifest["phases"]:
+        attempts = ph["attempts"]
+        finite = [a for a in attempts if math.isfinite(float(a["final_return"]))]
+        best = max(finite or attempts, key=lambda a: float(a["final_return"]))
+        kept = [a for a in attempts if ph.get("checkpoint") and a["checkpoint"] == ph["checkpoint"]]
         rows.append(
             [
                 ph["index"],
                 ph["cycle"],
                 ph["behavior"],
                 ph["outcome"],
-                len(ph["attempts"]),
+                len(attempts),
+                _attempt_cell(best),
+                _attempt_cell(attempts[-1]),
+                f"a{kept[0]['attempt']}" if kept else "none",
                 ph["env_steps"],
-                round(float(ph["final_return"]), 1),
                 round(float(manifest["random_returns"].get(ph["behavior"], float("nan"))), 1),
             ]
         )
@@ -561,7 +699,7 @@ def summary_rows(manifest: dict) -> list[list]:
 
 
 def summary_table(manifest: dict) -> str:
-    """The end-of-run table: each phase's return beside a random policy's, status and steps."""
+    """The end-of-run table: each phase's status, best, final and kept attempt, and a random policy's return."""
     rows = [list(SUMMARY_COLUMNS)] + [[str(x) for x in r] for r in summary_rows(manifest)]
     widths = [max(len(r[i]) for r in rows) for i in range(len(SUMMARY_COLUMNS))]
     lines = ["  ".join(cell.rjust(w) for cell, w in zip(r, widths, strict=True)) for r in rows]

@@ -26,6 +26,8 @@ handlers:
     class: logging.FileHandler
     formatter: stamped
     filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
+    # created at the first message, so a command refused at start-up leaves no empty log behind
+    delay: true
 root:
   level: INFO
   handlers: [console, console_err, file]
