@@ -8,7 +8,7 @@ import time
 import pytest
 
 from selfexp.sweeps import overrides_last
-from tests.conftest import run_app
+from tests.conftest import ROOT, run_app
 
 # appended at the END of a printed command line, never inserted into it: seconds-long training jobs
 SMOKE = ("profile=smoke", "logger=none", "profile.cycles=1")
@@ -99,15 +99,18 @@ def test_demo_study_launches_every_job_into_the_study_layout(tmp_path):
     assert manifests["walk_wiggle_bob/seed_0"]["curriculum"]["control"] is False
 
 
+def _listed(*groups: str) -> list[str]:
+    """How --help lists each group: its options are the YAML files of conf/<group>/."""
+    conf = ROOT / "conf"
+    return [f"{g}: {', '.join(sorted(p.stem for p in (conf / g).glob('*.yaml')))}" for g in groups]
+
+
 @pytest.mark.parametrize(
     ("script", "says", "groups", "not_listed"),
     [
-        ("launch/train.py", "train one SAC policy",
-         ["robot: hexapod, quadruped", "curriculum: bob_only, walk_only, walk_wiggle_bob, wiggle_only",
-          "profile: demo, overnight, paper, smoke",
-          "experiment: hexapod_study, paper_study, quadruped_demo_study, quadruped_study"], ["variant:"]),
-        ("analysis/run.py", "self subnetwork", ["variant: authors_code, paper", "logger: csv, none, wandb"],
-         ["robot:", "curriculum:", "profile:"]),
+        ("launch/train.py", "train one SAC policy", _listed("robot", "curriculum", "profile", "experiment"),
+         ["variant:"]),
+        ("analysis/run.py", "self subnetwork", _listed("variant", "logger"), ["robot:", "curriculum:", "profile:"]),
         ("hardware_replay/play.py", "bus servos", ["mode=play"], ["robot:", "curriculum:", "profile:", "logger:"]),
     ],
 )  # fmt: skip
