@@ -519,6 +519,22 @@ def test_no_two_runs_of_a_seed_sweep_share_a_stream(smoke_run):
         assert ck.meta["seed"] == want == int(ck.reference()["seed"])
 
 
+def test_a_run_made_before_a_key_existed_resumes_at_what_it_did(smoke_run):
+    from selfexp.training.runner import config_changes
+
+    now = rundir.read_train_config(smoke_run)
+    old = {
+        k: v for k, v in now.items() if k != "seeding"
+    }  # saved before `seeding` existed: the authors' rule
+    old["sac"] = {k: v for k, v in now["sac"].items() if k != "grad_clip"}  # a key left at its default
+    assert config_changes(old, now) == ({"seeding": ["authors", "sequence"]}, {})
+    assert config_changes(old, {**now, "seeding": "authors"}) == ({}, {})
+    assert config_changes(old, {**now, "seeding": "authors", "sac": {**now["sac"], "grad_clip": 0.5}}) == (
+        {"sac.grad_clip": [1.0, 0.5]},
+        {},
+    )
+
+
 def test_random_policy_baseline_depends_on_the_run_seed_only(tmp_path):
     """The random-policy returns beside each phase come out the same whatever drew random numbers before."""
     from hydra import compose, initialize_config_dir

@@ -101,8 +101,20 @@ RESUMABLE_KEYS = (
     "sac.compile_backend",
     "sac.vmap_qnets",
 )
-# what a saved config that predates a key did (runs made before `seeding` existed used the authors' rule)
+# what a run whose saved config predates a key did, where that is not the key's default (runs made before
+# `seeding` existed used the authors' rule); any other key a run predates had its default's behaviour
 _LEGACY_VALUES = {"seeding": "authors"}
+
+
+def _schema_defaults(cls: type = TrainConfig) -> dict[str, Any]:
+    """The schema's default of every key, flattened (groups built from their own defaults)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(f.default_factory):
+            out.update({f"{f.name}.{k}": v for k, v in _schema_defaults(f.default_factory).items()})
+        elif f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+    return out
 
 
 def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
@@ -125,12 +137,13 @@ def config_changes(saved: dict, now: dict, accepted: list[dict] = ()) -> tuple[d
     for record in accepted:
         before.update({k: v[1] for k, v in record.get("changes", {}).items()})
     after = _flatten(now)
+    defaults = {**_schema_defaults(), **_LEGACY_VALUES}
     refused, ok = {}, {}
     for key in sorted(set(before) | set(after)):
-        old = before.get(key, _LEGACY_VALUES.get(key))
+        old = before[key] if key in before else defaults.get(key)
         new = after.get(key)
         if old == new or (key not in before and new is None) or key not in after:
-            continue  # equal, a new key left unset, or a key this selfexp no longer has
+            continue  # equal, a key the run predates left at what it did, or a key this selfexp no longer has
         (ok if _resumable(key) else refused)[key] = [old, new]
     return refused, ok
 
