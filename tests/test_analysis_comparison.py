@@ -94,6 +94,11 @@ def test_a_planted_self_against_no_structure_is_a_separation_on_run_means(separa
     # the planted self is far larger than the control's largest block
     s0 = stats["comparison"]["scopes"]["hidden_0"]["summary"]
     assert s0["walk_wiggle_bob"]["self_size"]["mean"] > 3 * s0["walk_only"]["self_size"]["mean"]
+    # across layers the self is the union of the layers' selves
+    s1, s_all = (stats["comparison"]["scopes"][k]["summary"] for k in ("hidden_1", "all"))
+    for cond in ("walk_wiggle_bob", "walk_only"):
+        total = s0[cond]["self_size"]["mean"] + s1[cond]["self_size"]["mean"]
+        assert s_all[cond]["self_size"]["mean"] == pytest.approx(total)
 
 
 def test_the_report_opens_with_the_comparison_and_labels_the_transition_test(separated):

@@ -16,6 +16,7 @@ import numpy as np
 from scipy import stats as sps
 
 from selfexp.analysis.discovery import CONTINUAL, RunInfo
+from selfexp.analysis.pipeline import ALL_LAYERS
 
 RUN_METRICS = ("delta", "self_size", "task_size", "self_persistence", "task_persistence")
 
@@ -33,6 +34,23 @@ def _mean(values: list[float]) -> float:
     return float(np.mean(vals)) if vals else math.nan
 
 
+def _pooled_layers(ckpt_rows: Sequence[dict]) -> list[dict]:
+    """Checkpoint rows of the across-layer scope: sizes summed, persistence averaged over the scored units."""
+    by: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for r in ckpt_rows:
+        by[(r["curriculum"], r["run"], r["checkpoint"])].append(r)
+    pooled = []
+    for rows in by.values():
+        row = {**rows[0], "layer": ALL_LAYERS}
+        for side in ("self", "task"):
+            row[f"{side}_size"] = sum(r[f"{side}_size"] for r in rows)
+            scored = [(r[f"{side}_persistence"], r[f"{side}_scored"]) for r in rows if r[f"{side}_scored"]]
+            n = sum(k for _, k in scored)
+            row[f"{side}_persistence"] = sum(p * k for p, k in scored) / n if n else math.nan
+        pooled.append(row)
+    return pooled
+
+
 def run_values(
     ckpt_rows: Sequence[dict], trans_rows: Sequence[dict], scope: str, min_source_cycle: int
 ) -> dict[str, dict[str, dict]]:
@@ -42,7 +60,7 @@ def run_values(
         if r["layer"] == scope and r["included"]:
             trans[(r["curriculum"], r["run"])].append(r["delta"])
     ckpts: dict[tuple[str, str], list[dict]] = defaultdict(list)
-    for r in ckpt_rows:
+    for r in _pooled_layers(ckpt_rows) if scope == ALL_LAYERS else ckpt_rows:
         if r["layer"] == scope and r["cycle"] >= min_source_cycle:
             ckpts[(r["curriculum"], r["run"])].append(r)
     out: dict[str, dict[str, dict]] = defaultdict(dict)
