@@ -16,13 +16,14 @@ from dataclasses import dataclass, field
 from selfexp import dashboard
 from selfexp.dashboard import LoggerConfig
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
-from selfexp.policy import ACTIVATIONS
+from selfexp.policy import ACTIVATIONS, HEADS, INITS
 from selfexp.robots import TRAINABLE_ROBOTS
 from selfexp.study import StudyConfig
 
 CARRY_MODES = ("actor", "actor_critic")
 COMPILE_BACKENDS = ("auto", "inductor", "aot_eager")
 ON_FAIL = ("revert", "accept")
+PASS_METRICS = ("return", "success")
 # `sequence`: every phase attempt's seed drawn from numpy's SeedSequence(seed) (independent streams across seeds);
 # `authors`: seed + 1000 cycle + 100 position + attempt (the authors' rule: neighbouring seeds share attempts)
 SEEDING = ("sequence", "authors")
@@ -128,6 +129,17 @@ class NetworkConfig:
     activation: str = "relu"
     # LayerNorm -> tanh after the first linear layer (the Continual World actor)
     layernorm_tanh_first: bool = False
+    # negative slope of leaky_relu (PyTorch's default 0.01; TensorFlow's 0.2 in the Continual World agent)
+    leaky_relu_slope: float = 0.01
+    # LayerNorm epsilon (PyTorch's default 1e-5; Keras' 1e-3 in the Continual World agent)
+    layernorm_eps: float = 1e-5
+    # softplus: one head, loc and a biased-softplus scale; log_std: separate loc and log-std heads, log std
+    # clipped to [-20, 2] (Continual World)
+    head: str = "softplus"
+    # torch: PyTorch's default init; glorot: glorot-uniform weights and zero biases (Keras', Continual World)
+    init: str = "torch"
+    # critics built with the actor's trunk (its first layer and slope; Continual World); false: TorchRL's MLP
+    critic_like_actor: bool = False
 
     def __post_init__(self) -> None:
         if self.depth < 1:
@@ -135,6 +147,12 @@ class NetworkConfig:
         if self.width < 1:
             raise ValueError(f"network.width={self.width}: must be >= 1")
         _require_choice("network.activation", self.activation, ACTIVATIONS)
+        _require_choice("network.head", self.head, HEADS)
+        _require_choice("network.init", self.init, INITS)
+        if not self.leaky_relu_slope >= 0:
+            raise ValueError(f"network.leaky_relu_slope={self.leaky_relu_slope}: must be >= 0")
+        if not self.layernorm_eps > 0:
+            raise ValueError(f"network.layernorm_eps={self.layernorm_eps}: must be > 0")
 
 
 @dataclass
@@ -211,9 +229,16 @@ class PlateauConfig:
     max_retries: int = 2
     # after the last failed retry: `revert` to the incoming weights (the paper) or `accept` the last attempt
     on_fail: str = "revert"
+    # what a phase is judged on: `return` (pass_return) or `success`: the share of the last window_episodes
+    # episodes with a success (robot=sawyer: Meta-World's info["success"] at any step) must reach pass_success
+    pass_metric: str = "return"
+    pass_success: float = 0.5
 
     def __post_init__(self) -> None:
         _require_choice("plateau.on_fail", self.on_fail, ON_FAIL)
+        _require_choice("plateau.pass_metric", self.pass_metric, PASS_METRICS)
+        if not 0.0 <= self.pass_success <= 1.0:
+            raise ValueError(f"plateau.pass_success={self.pass_success}: must lie in [0, 1]")
         if self.window_episodes < 1:
             raise ValueError(f"plateau.window_episodes={self.window_episodes}: must be >= 1")
         if not 0 <= self.min_steps <= self.max_steps:

@@ -1,12 +1,13 @@
 """The actor network, in plain PyTorch so every app can rebuild it from a checkpoint.
 
 Hidden layers are named modules (`hidden_0`, `hidden_1`, ...) whose output is the post-activation
-value the analysis reads; `head` maps the last hidden layer to the tanh-Gaussian's loc and scale.
+value the analysis reads; `head` maps the last hidden layer to the tanh-Gaussian's loc and scale (or, with
+`head="log_std"`, the Continual World actor's separate `head_mu` and `head_log_std`).
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import torch
 from torch import nn
@@ -19,6 +20,13 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {
     "leaky_relu": nn.LeakyReLU,
 }
 SCALE_MIN = 1e-4  # lower bound of the Gaussian's scale, as TorchRL's NormalParamExtractor(scale_lb)
+# `softplus`: one head giving loc and a biased-softplus scale; `log_std`: separate loc and log-std heads, log std
+# clipped to LOG_STD_RANGE (Continual World's actor, continualworld/sac/models.py)
+HEADS = ("softplus", "log_std")
+LOG_STD_RANGE = (-20.0, 2.0)
+# `torch`: PyTorch's default init; `glorot`: glorot-uniform weights and zero biases (Keras' default, which the
+# Continual World agent had)
+INITS = ("torch", "glorot")
 
 
 @dataclass(frozen=True)
@@ -31,10 +39,24 @@ class NetworkSpec:
     width: int = 150
     activation: str = "relu"
     layernorm_tanh_first: bool = False
+    # negative slope of leaky_relu (PyTorch's default 0.01; TensorFlow's, which Continual World used, 0.2)
+    leaky_relu_slope: float = 0.01
+    # LayerNorm epsilon (PyTorch's default 1e-5; Keras', which Continual World used, 1e-3)
+    layernorm_eps: float = 1e-5
+    head: str = "softplus"
+    init: str = "torch"
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"unknown activation {self.activation!r}; choose one of {sorted(ACTIVATIONS)}")
+        if self.head not in HEADS:
+            raise ValueError(f"unknown network head {self.head!r}; choose one of {', '.join(HEADS)}")
+        if self.init not in INITS:
+            raise ValueError(f"unknown network init {self.init!r}; choose one of {', '.join(INITS)}")
+        if not (self.layernorm_eps > 0 and self.leaky_relu_slope >= 0):
+            raise ValueError(
+                f"layernorm_eps={self.layernorm_eps} must be > 0 and leaky_relu_slope={self.leaky_relu_slope} >= 0"
+            )
         if self.depth < 1 or self.width < 1:
             raise ValueError(
                 f"network depth and width must be >= 1 (got depth={self.depth}, width={self.width})"
@@ -51,18 +73,45 @@ class NetworkSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> NetworkSpec:
-        keys = ("obs_dim", "act_dim", "depth", "width", "activation", "layernorm_tanh_first")
+        # a manifest written before a key existed gets the key's default, which is how that network was built
+        keys = [f.name for f in fields(cls)]
         return cls(**{k: d[k] for k in keys if k in d})
+
+    @property
+    def trunk(self) -> dict:
+        """What the hidden layers are built from (the actor's, and the critics' of the same kind)."""
+        return {
+            "depth": self.depth,
+            "width": self.width,
+            "activation": self.activation,
+            "layernorm_tanh_first": self.layernorm_tanh_first,
+            "leaky_relu_slope": self.leaky_relu_slope,
+            "layernorm_eps": self.layernorm_eps,
+        }
 
 
 class HiddenLayer(nn.Module):
     """Linear, then the activation (or LayerNorm then tanh for the optional normalised first layer)."""
 
-    def __init__(self, n_in: int, n_out: int, activation: str, layernorm_tanh: bool = False):
+    def __init__(
+        self,
+        n_in: int,
+        n_out: int,
+        activation: str,
+        layernorm_tanh: bool = False,
+        *,
+        leaky_relu_slope: float = 0.01,
+        layernorm_eps: float = 1e-5,
+    ):
         super().__init__()
         self.linear = nn.Linear(n_in, n_out)
-        self.norm = nn.LayerNorm(n_out) if layernorm_tanh else None
-        self.act = nn.Tanh() if layernorm_tanh else ACTIVATIONS[activation]()
+        self.norm = nn.LayerNorm(n_out, eps=layernorm_eps) if layernorm_tanh else None
+        if layernorm_tanh:
+            self.act: nn.Module = nn.Tanh()
+        elif activation == "leaky_relu":
+            self.act = nn.LeakyReLU(leaky_relu_slope)
+        else:
+            self.act = ACTIVATIONS[activation]()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = self.linear(x)
@@ -71,18 +120,44 @@ class HiddenLayer(nn.Module):
         return self.act(x)
 
 
+def add_hidden_layers(module: nn.Module, n_in: int, trunk: dict) -> int:
+    """Add `hidden_0` .. `hidden_{depth-1}` to `module` (NetworkSpec.trunk settings); returns their width."""
+    for i in range(trunk["depth"]):
+        layer = HiddenLayer(
+            n_in,
+            trunk["width"],
+            trunk["activation"],
+            trunk["layernorm_tanh_first"] and i == 0,
+            leaky_relu_slope=trunk["leaky_relu_slope"],
+            layernorm_eps=trunk["layernorm_eps"],
+        )
+        module.add_module(f"hidden_{i}", layer)
+        n_in = trunk["width"]
+    return n_in
+
+
+def glorot_init_(module: nn.Module) -> None:
+    """Glorot-uniform weights and zero biases for every Linear (Keras' Dense defaults)."""
+    for m in module.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.xavier_uniform_(m.weight)
+            nn.init.zeros_(m.bias)
+
+
 class PolicyNet(nn.Module):
     """MLP trunk of named hidden layers and a head giving (loc, scale) of the tanh-Gaussian policy."""
 
     def __init__(self, spec: NetworkSpec):
         super().__init__()
         self.spec = spec
-        n_in = spec.obs_dim
-        for i in range(spec.depth):
-            layer = HiddenLayer(n_in, spec.width, spec.activation, spec.layernorm_tanh_first and i == 0)
-            self.add_module(f"hidden_{i}", layer)
-            n_in = spec.width
-        self.head = nn.Linear(n_in, 2 * spec.act_dim)
+        n_in = add_hidden_layers(self, spec.obs_dim, spec.trunk)
+        if spec.head == "log_std":
+            self.head_mu = nn.Linear(n_in, spec.act_dim)
+            self.head_log_std = nn.Linear(n_in, spec.act_dim)
+        else:
+            self.head = nn.Linear(n_in, 2 * spec.act_dim)
+        if spec.init == "glorot":
+            glorot_init_(self)
 
     def hidden_layers(self) -> list[HiddenLayer]:
         return [getattr(self, name) for name in self.spec.hidden_layer_names]
@@ -91,6 +166,9 @@ class PolicyNet(nn.Module):
         h = obs
         for layer in self.hidden_layers():
             h = layer(h)
+        if self.spec.head == "log_std":
+            log_std = self.head_log_std(h).clamp(*LOG_STD_RANGE)
+            return self.head_mu(h), log_std.exp()
         loc, raw_scale = self.head(h).chunk(2, dim=-1)
         # biased softplus: scale is 1 when the raw output is 0 (TorchRL's "biased_softplus_1.0")
         scale = F.softplus(raw_scale + 0.5413248546129181) + SCALE_MIN
@@ -111,3 +189,22 @@ class PolicyNet(nn.Module):
             h = layer(h)
             out[name] = h
         return out
+
+
+class QNet(nn.Module):
+    """A Q-net with the actor's kind of trunk on (observation, action), then one linear output (Continual World's
+    critics share the actor's LayerNorm -> tanh first layer and leaky ReLUs)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, spec: NetworkSpec):
+        super().__init__()
+        self.depth = spec.depth
+        n_in = add_hidden_layers(self, obs_dim + act_dim, spec.trunk)
+        self.out = nn.Linear(n_in, 1)
+        if spec.init == "glorot":
+            glorot_init_(self)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        h = torch.cat([obs, action], dim=-1)
+        for i in range(self.depth):
+            h = getattr(self, f"hidden_{i}")(h)
+        return self.out(h)

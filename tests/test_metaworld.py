@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
+from torch import nn
 from torchrl.envs.utils import check_env_specs
 
+from selfexp import rundir
 from selfexp.envs import make_env
 from selfexp.envs.metaworld import MetaWorldEnv, task_benchmark, task_world, world_seed
+from selfexp.io import save_tensors
+from selfexp.policy import NetworkSpec, PolicyNet, QNet
 from selfexp.robots import METAWORLD_TASKS, SAWYER_ARM_JOINTS
+from tests.conftest import run_app
 
 
 @pytest.mark.parametrize("behavior", list(METAWORLD_TASKS))
@@ -91,3 +98,151 @@ def test_behaviours_and_robots_must_match_and_bad_options_are_refused():
         make_env("sawyer", "hammer", terminate_on_fall=True)
     with pytest.raises(ValueError, match="max_episode_steps=501"):
         make_env("sawyer", "hammer", max_episode_steps=501)
+
+
+# ------------------------------------------------------------------------------------------ the network
+def _cw_spec() -> NetworkSpec:
+    from omegaconf import OmegaConf
+
+    net = OmegaConf.load("conf/network/continual_world.yaml")
+    keys = {k: v for k, v in net.items() if k not in ("defaults", "critic_like_actor")}
+    return NetworkSpec(obs_dim=39, act_dim=4, **keys)
+
+
+def test_continual_world_network_layers_and_activations():
+    spec = _cw_spec()
+    net = PolicyNet(spec)
+    layers = net.hidden_layers()
+    assert [lay.linear.out_features for lay in layers] == [256] * 4
+    assert layers[0].linear.in_features == 39
+    assert layers[0].norm.eps == 1e-3 and isinstance(layers[0].act, nn.Tanh)
+    for lay in layers[1:]:
+        assert lay.norm is None and lay.act.negative_slope == 0.2
+    assert net.head_mu.out_features == 4 and net.head_log_std.out_features == 4
+    assert all(
+        float(m.bias.abs().max()) == 0 for m in net.modules() if isinstance(m, nn.Linear)
+    )  # Keras' init
+    obs = torch.randn(32, 39)
+    acts = net.hidden_activations(obs)
+    assert list(acts) == ["hidden_0", "hidden_1", "hidden_2", "hidden_3"]
+    # by hand: LayerNorm (eps 1e-3) -> tanh, then leaky ReLU of slope 0.2
+    z = obs @ layers[0].linear.weight.T + layers[0].linear.bias
+    z = (z - z.mean(-1, keepdim=True)) / torch.sqrt(z.var(-1, unbiased=False, keepdim=True) + 1e-3)
+    h0 = torch.tanh(z * layers[0].norm.weight + layers[0].norm.bias)
+    torch.testing.assert_close(acts["hidden_0"], h0)
+    z1 = acts["hidden_0"] @ layers[1].linear.weight.T + layers[1].linear.bias
+    torch.testing.assert_close(acts["hidden_1"], torch.where(z1 > 0, z1, 0.2 * z1))
+    assert (acts["hidden_1"] < 0).any()  # the slope is there, not a ReLU
+
+
+def test_log_std_is_clipped_to_minus_20_and_2():
+    net = PolicyNet(_cw_spec())
+    obs = torch.randn(5, 39)
+    with torch.no_grad():
+        net.head_log_std.bias.fill_(50.0)
+        assert torch.allclose(net(obs)[1], torch.full((5, 4), float(np.exp(2.0))))
+        net.head_log_std.bias.fill_(-50.0)
+        assert torch.allclose(net(obs)[1], torch.full((5, 4), float(np.exp(-20.0))))
+
+
+def test_weights_saved_and_reloaded_give_the_same_actions(tmp_path):
+    spec = _cw_spec()
+    torch.manual_seed(0)
+    net = PolicyNet(spec)
+    with torch.no_grad():  # weights unlike a fresh net's, so a silently skipped load would show
+        for p in net.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    run = tmp_path / "run"
+    ckpt = run / "phases" / "p000"
+    ckpt.mkdir(parents=True)
+    save_tensors(ckpt / rundir.ACTOR_FILE, net.state_dict())
+    manifest = {"network": json.loads(json.dumps(spec.to_dict()))}
+    again = rundir.load_actor(ckpt, manifest)
+    obs = torch.randn(64, 39)
+    assert torch.equal(again.act_deterministic(obs), net.act_deterministic(obs))
+    assert not torch.equal(PolicyNet(spec).act_deterministic(obs), net.act_deterministic(obs))
+
+
+def test_the_legged_networks_are_unchanged():
+    """Old manifests (no new keys) rebuild the same parameter names and the softplus head."""
+    old = {"obs_dim": 36, "act_dim": 8, "depth": 2, "width": 150, "activation": "relu"}
+    net = PolicyNet(NetworkSpec.from_dict(old))
+    assert list(net.state_dict()) == [
+        "hidden_0.linear.weight", "hidden_0.linear.bias", "hidden_1.linear.weight", "hidden_1.linear.bias",
+        "head.weight", "head.bias",
+    ]  # fmt: skip
+    assert NetworkSpec.from_dict({**old, "activation": "leaky_relu"}).leaky_relu_slope == 0.01
+
+
+def test_continual_world_critics_share_the_actor_trunk():
+    from omegaconf import OmegaConf
+
+    from selfexp.config import NetworkConfig
+    from selfexp.training.sac import make_qvalue
+
+    cfg = OmegaConf.to_object(
+        OmegaConf.merge(
+            OmegaConf.structured(NetworkConfig), OmegaConf.load("conf/network/continual_world.yaml")
+        )
+    )
+    q = make_qvalue(cfg, 39, 4, torch.device("cpu")).module
+    assert isinstance(q, QNet) and q.hidden_0.linear.in_features == 43
+    assert q.hidden_0.norm.eps == 1e-3 and q.hidden_1.act.negative_slope == 0.2
+    assert q(torch.randn(3, 39), torch.randn(3, 4)).shape == (3, 1)
+
+
+# ------------------------------------------------------------------------------------------ the apps
+@pytest.mark.slow
+def test_sawyer_trains_through_the_app_and_the_analysis_reads_its_four_layers(tmp_path):
+    """A one-cycle cw_triA through `launch/train.py robot=sawyer` (success as the pass criterion), then
+    `analysis/run.py runs=[that run]`, both as subprocesses."""
+    run = tmp_path / "run"
+    run_app("launch/train.py", "robot=sawyer", "profile=smoke", "logger=none", "profile.cycles=1",
+            "plateau.max_steps=480", "plateau.pass_metric=success", "plateau.pass_success=0", f"hydra.run.dir={run}",
+            cwd=tmp_path)  # fmt: skip
+    m = rundir.read_manifest(run)
+    assert m["status"] == "finished" and m["robot"]["name"] == "sawyer"
+    assert [p["behavior"] for p in m["phases"]] == ["hammer", "faucet_close", "peg_unplug_side"]
+    assert m["robot"]["obs_dim"] == 39 and m["robot"]["action_dim"] == 4
+    assert m["robot"]["joint_names"] == list(SAWYER_ARM_JOINTS) and m["robot"]["control_dt"] == 0.0125
+    assert (
+        m["network"]["hidden_layers"] == [f"hidden_{i}" for i in range(4)]
+        and m["network"]["head"] == "log_std"
+    )
+    for ck in rundir.checkpoints(run):
+        assert ck.meta["pass_metric"] == "success" and 0.0 <= ck.meta["success_rate"] <= 1.0
+        ref = ck.reference()
+        assert ref["observations"].shape == (40, 39) and ref["joint_pos"].shape == (40, 7)
+        lo, hi = np.array(m["robot"]["joint_lower"]), np.array(m["robot"]["joint_upper"])
+        assert np.all(ref["joint_pos"] >= lo - 0.05) and np.all(ref["joint_pos"] <= hi + 0.05)
+        # the checkpoint's actor gives the recorded actions again (weights really loaded)
+        net = rundir.load_actor(ck.path, m)
+        np.testing.assert_allclose(
+            net.act_deterministic(torch.from_numpy(ref["observations"])).numpy(), ref["actions"], atol=1e-6
+        )
+    run_app("analysis/run.py", f"runs=[{run}]", "logger=none", cwd=tmp_path)
+    (table,) = (tmp_path / "runs" / "analysis").glob("*/checkpoints.csv")
+    rows = table.read_text().splitlines()
+    assert {r.split(",")[8] for r in rows[1:]} == {"hidden_0", "hidden_1", "hidden_2", "hidden_3"}
+    assert len(rows) - 1 == 3 * 4  # every checkpoint, every layer
+
+
+@pytest.mark.slow
+def test_a_phase_below_the_success_threshold_fails(tmp_path):
+    run = tmp_path / "run"
+    run_app("launch/train.py", "robot=sawyer", "curriculum=hammer_only", "curriculum.behaviors=[hammer]",
+            "profile=smoke", "logger=none", "profile.cycles=1", "plateau.max_steps=480", "plateau.max_retries=0",
+            "plateau.pass_metric=success", "plateau.pass_success=1", f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
+    (phase,) = rundir.read_manifest(run)["phases"]
+    assert phase["outcome"] == "reverted"
+    assert "below the pass threshold 1" in phase["attempts"][0]["reason"]
+
+
+def test_success_as_pass_metric_is_refused_for_a_robot_without_success(tmp_path):
+    proc = run_app("launch/train.py", "profile=smoke", "logger=none", "plateau.pass_metric=success",
+                   f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path, check=False)  # fmt: skip
+    assert proc.returncode != 0
+    assert (
+        "plateau.pass_metric=success: robot 'quadruped' reports no task success" in proc.stderr + proc.stdout
+    )
+    assert not (tmp_path / "run" / "manifest.json").exists()

@@ -83,6 +83,7 @@ class MetaWorldEnv(EnvBase):
         self._worlds = [task_world(mt1, task, world_seed(seed, i)) for i in range(n)]
         self.robot = SawyerArm.from_model(self._worlds[0].model)
         self._steps = np.zeros(n, dtype=np.int64)
+        self._episode_success = np.zeros(n, dtype=bool)
         self._obs = np.zeros((n, self.robot.obs_dim), dtype=np.float32)
         self._make_specs()
         self.set_seed(seed)
@@ -98,6 +99,9 @@ class MetaWorldEnv(EnvBase):
             step_count=Unbounded(shape=(n, 1), dtype=torch.int64, device=dev),
             # Meta-World's info["success"] of the step (1.0 when the task's goal condition holds)
             success=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
+            # whether any step of the episode so far succeeded: an episode's success as Meta-World's evaluation
+            # counts it (it ends episodes at their first success)
+            episode_success=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
             reward_terms=Composite(terms, shape=(n,), device=dev),
             shape=(n,),
             device=dev,
@@ -132,6 +136,7 @@ class MetaWorldEnv(EnvBase):
             obs, _ = self._worlds[i].reset()
             self._obs[i] = obs
             self._steps[i] = 0
+            self._episode_success[i] = False
         zeros = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         terms = {k: torch.zeros(n, 1, device=self.device) for k in ("metaworld", *INFO_TERMS)}
         return self._td(
@@ -140,6 +145,7 @@ class MetaWorldEnv(EnvBase):
                 "joint_pos": self._joint_pos(),
                 "step_count": torch.from_numpy(self._steps[:, None].copy()).to(self.device),
                 "success": zeros.clone(),
+                "episode_success": torch.from_numpy(self._episode_success[:, None].copy()).to(self.device),
                 "reward_terms": TensorDict(terms, batch_size=[n], device=self.device),
                 "done": zeros,
                 "terminated": zeros.clone(),
@@ -172,6 +178,7 @@ class MetaWorldEnv(EnvBase):
             success[i] = bool(info["success"])
             info_terms[:, i] = [float(info[k]) for k in INFO_TERMS]
         self._steps += 1
+        self._episode_success |= success
         truncated = torch.from_numpy(self._steps >= self.max_episode_steps)[:, None].to(self.device)
         dev = self.device
         reward_t = torch.from_numpy(reward)[:, None].to(dev)
@@ -183,6 +190,7 @@ class MetaWorldEnv(EnvBase):
                 "joint_pos": self._joint_pos(),
                 "step_count": torch.from_numpy(self._steps[:, None].copy()).to(dev),
                 "success": torch.from_numpy(success)[:, None].to(dev),
+                "episode_success": torch.from_numpy(self._episode_success[:, None].copy()).to(dev),
                 "reward_terms": TensorDict(terms, batch_size=[n], device=dev),
                 "reward": reward_t,
                 "done": truncated.clone(),

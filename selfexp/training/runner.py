@@ -7,6 +7,7 @@ import dataclasses
 import math
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +22,6 @@ from selfexp.config import TrainConfig
 from selfexp.envs import BatchedMujocoEnv, deterministic_rollout, make_env
 from selfexp.io import load_tensors
 from selfexp.policy import PolicyNet
-from selfexp.robots import observation_layout
 from selfexp.runlock import RunLock
 from selfexp.training.compile import resolve_backend
 from selfexp.training.plateau import PlateauDetector, PlateauStats
@@ -57,6 +57,8 @@ class AttemptResult:
     actor: dict[str, torch.Tensor]
     critic: dict[str, torch.Tensor]
     episodes: int = 0
+    # share of the last window_episodes episodes with a task success (None: the robot reports none)
+    success_rate: float | None = None
     history: list[tuple[int, float]] = field(default_factory=list)
 
 
@@ -162,8 +164,14 @@ class CurriculumRunner:
         probe = self._make_env(cfg.curriculum.behaviors[0], num_envs=1, seed=0)
         self.robot = probe.robot
         self.action_spec_1 = probe.action_spec
+        self.control_dt = float(probe.control_dt)
+        has_success = "episode_success" in probe.observation_spec.keys()
         probe.close()
-        self.spec = network_spec(cfg.network, self.robot.obs_dim, self.robot.num_joints)
+        if cfg.plateau.pass_metric == "success" and not has_success:
+            raise ValueError(
+                f"plateau.pass_metric=success: robot {cfg.robot.name!r} reports no task success; use return"
+            )
+        self.spec = network_spec(cfg.network, self.robot.obs_dim, self.robot.action_dim)
 
     # --------------------------------------------------------------------------------- environment
     def _make_env(
@@ -190,12 +198,12 @@ class CurriculumRunner:
         return {
             "name": r.name,
             "obs_dim": r.obs_dim,
-            "action_dim": r.num_joints,
+            "action_dim": r.action_dim,
             "joint_names": list(r.joint_names),
             "joint_lower": r.joint_lower.tolist(),
             "joint_upper": r.joint_upper.tolist(),
-            "observation_layout": observation_layout(r.num_joints),
-            "control_dt": float(r.model.opt.timestep) * 2,
+            "observation_layout": r.observation_layout,
+            "control_dt": self.control_dt,
             "max_episode_steps": self.cfg.profile.max_episode_steps,
         }
 
@@ -407,6 +415,8 @@ class CurriculumRunner:
                 "return_windows": result.stats.to_dict(),
                 "min_return": c.plateau.min_return_for(behavior),
                 "pass_return": c.plateau.pass_return_for(behavior),
+                "pass_metric": c.plateau.pass_metric,
+                "success_rate": result.success_rate,
                 "reference_return": float(reference["rewards"].sum()),
                 "random_return": manifest["random_returns"].get(behavior),
                 "incoming": manifest["incoming"],
@@ -487,7 +497,7 @@ class CurriculumRunner:
             "actions": out["actions"].astype(np.float32),
             "rewards": out["rewards"].astype(np.float32),
             "seed": np.asarray(seed, dtype=np.int64),
-            "control_dt": np.asarray(self.robot.model.opt.timestep * 2, dtype=np.float64),
+            "control_dt": np.asarray(self.control_dt, dtype=np.float64),
         }
 
     def _log(self, metrics: dict, manifest: dict, step: int | None = None) -> None:
@@ -551,6 +561,8 @@ class CurriculumRunner:
         t_collect = t_update = 0.0
         last_log = 0
         checked_episodes = -1
+        # the last window's episodes: whether each had a task success (robots that report one)
+        successes: deque[bool] = deque(maxlen=c.plateau.window_episodes)
         losses: dict[str, torch.Tensor] = {}
         bar = tqdm(
             total=c.plateau.max_steps,
@@ -572,6 +584,8 @@ class CurriculumRunner:
                 if bool(done.any()):
                     finished = data["next", "episode_reward"].squeeze(-1)[done]
                     detector.add(finished.tolist())
+                    if ("next", "episode_success") in data.keys(True):
+                        successes.extend(data["next", "episode_success"].squeeze(-1)[done].tolist())
                 rb.extend(data.select(*_RB_KEYS).reshape(-1))
                 if steps >= warmup and len(rb) >= p.batch_size:
                     update_credit += p.updates_per_step * p.steps_per_batch
@@ -601,6 +615,9 @@ class CurriculumRunner:
                         base_step + steps,
                         bar,
                     )
+                    if successes:
+                        rate = {"train/success_rate": float(np.mean(successes))}
+                        self._log(rate, manifest, base_step + steps)
                 if steps >= c.plateau.min_steps and detector.episodes != checked_episodes:
                     checked_episodes = detector.episodes  # the windows only change when episodes end
                     stats = detector.stats()
@@ -617,6 +634,14 @@ class CurriculumRunner:
             tenv.close(raise_if_closed=False)
         stats = detector.stats()
         final = stats.mu_recent if stats.full else detector.recent_mean()
+        success_rate = float(np.mean(successes)) if successes else None
+        if status is None and c.plateau.pass_metric == "success":
+            if success_rate is not None and success_rate >= c.plateau.pass_success:
+                status = rundir.SUCCESS
+            else:
+                status = rundir.FAILED
+                rate, need = success_rate or 0.0, c.plateau.pass_success
+                reason = f"{reason}; success rate {rate:.2f} below the pass threshold {need:g}"
         if status is None:
             threshold = c.plateau.pass_return_for(behavior)
             if math.isfinite(final) and final >= threshold:
@@ -636,6 +661,7 @@ class CurriculumRunner:
             critic=agent.critic_state(),
             episodes=detector.episodes,
             history=history,
+            success_rate=success_rate,
         )
 
     def _log_progress(

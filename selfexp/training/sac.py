@@ -16,7 +16,7 @@ from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from selfexp.config import NetworkConfig, SACConfig
-from selfexp.policy import ACTIVATIONS, NetworkSpec, PolicyNet
+from selfexp.policy import ACTIVATIONS, NetworkSpec, PolicyNet, QNet
 from selfexp.training.compile import compile_loss
 
 
@@ -32,6 +32,10 @@ def network_spec(net: NetworkConfig, obs_dim: int, act_dim: int) -> NetworkSpec:
         width=net.width,
         activation=net.activation,
         layernorm_tanh_first=net.layernorm_tanh_first,
+        leaky_relu_slope=net.leaky_relu_slope,
+        layernorm_eps=net.layernorm_eps,
+        head=net.head,
+        init=net.init,
     )
 
 
@@ -60,6 +64,9 @@ def policy_net(actor: ProbabilisticActor) -> PolicyNet:
 
 def make_qvalue(net: NetworkConfig, obs_dim: int, act_dim: int, device: torch.device) -> ValueOperator:
     """One Q-net template (SACLoss makes the two independent copies and their targets)."""
+    if net.critic_like_actor:
+        qnet = QNet(obs_dim, act_dim, network_spec(net, obs_dim, act_dim)).to(device)
+        return ValueOperator(qnet, in_keys=["observation", "action"])
     mlp = MLP(
         in_features=obs_dim + act_dim,
         out_features=1,
