@@ -343,6 +343,14 @@ class TrainConfig:
             raise ValueError(f"seed={self.seed}: must be >= 0 and < 2**32")
         _require_choice("seeding", self.seeding, SEEDING)
         check_device("device", self.device)
+        # BehaviorConfig checks its terms; its numbers are checked here, with the key the user typed
+        for key, b in self.behaviors.items():
+            _require_range(f"behaviors.{key}.streak_eps", b.streak_eps, low=0)
+            _require_range(f"behaviors.{key}.streak_cap_s", b.streak_cap_s, low=0, open_low=True)
+            _require_not_nan(f"behaviors.{key}.fall_reward", b.fall_reward)
+            for term, w in b.weights.items():
+                # NaN is a typo; inf is left to the NaN-loss guard (the attempt fails and is retried)
+                _require_not_nan(f"behaviors.{key}.weights.{term}", w)
         for group in ("min_return_by_behavior", "pass_return_by_behavior"):
             unknown = sorted(set(getattr(self.plateau, group)) - set(self.behaviors))
             if unknown:

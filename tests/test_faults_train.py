@@ -174,6 +174,8 @@ def test_a_resume_records_the_settings_it_was_allowed_to_change(run_copy):
             "plateau.pass_return_by_behavior: no behaviour named wlak",
         ),
         ("robot.reset_noise_scale=-1", "robot.reset_noise_scale=-1.0: must be a finite number >= 0"),
+        ("behaviors.wiggle.streak_cap_s=0", "behaviors.wiggle.streak_cap_s=0.0: must be a finite number > 0"),
+        ("behaviors.walk.weights.alive=nan", "behaviors.walk.weights.alive=nan: must be a number"),
         ("device=tpu", "device='tpu': not a torch device"),
         ("device=cuda:99", "device='cuda:99': "),
     ],
