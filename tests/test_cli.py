@@ -37,6 +37,7 @@ def _finished_runs(sweep_dir):
     return [(p, json.loads((p / "manifest.json").read_text())) for p in runs]
 
 
+@pytest.mark.slow
 def test_design_card_lines_verbatim_train_analyse_and_replay(tmp_path):
     """`train.py robot=hexapod curriculum=walk_wiggle_bob -m seed=0-9`, then `analysis/run.py tau=0.7` and
     `hardware_replay/play.py`, each in its printed form from the same working directory."""
@@ -64,6 +65,7 @@ def test_design_card_lines_verbatim_train_analyse_and_replay(tmp_path):
     print(f"design card: train {train_s:.0f} s, analysis {analysis_s:.0f} s, replay {replay_s:.0f} s")
 
 
+@pytest.mark.slow
 def test_training_overrides_before_and_after_multirun_and_multirun_last(tmp_path):
     run_app("launch/train.py", "curriculum=walk_only", "--multirun", "seed=1,2", *SMOKE, cwd=tmp_path)
     run_app("launch/train.py", "curriculum=walk_only", "seed=3", *SMOKE, "-m", cwd=tmp_path)
@@ -84,6 +86,7 @@ def test_analysis_and_replay_take_overrides_on_both_sides_of_multirun(smoke_run,
     assert (played.stderr + played.stdout).count("completed: 150/150 frames") == 2
 
 
+@pytest.mark.slow
 def test_demo_study_launches_every_job_into_the_study_layout(tmp_path):
     """`python launch/train.py -m +experiment=quadruped_demo_study` (two jobs side by side with local_cores)."""
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
