@@ -143,7 +143,10 @@ def test_a_bad_study_block_fails_with_one_line_naming_the_key():
         _compose("+experiment=quadruped_demo_study", "study.seed=[1]")
 
 
-def test_study_preset_composes_with_the_local_cores_launcher():
-    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
-    cfg = _compose_hydra("+experiment=quadruped_demo_study", "hydra/launcher=local_cores")
-    assert "hydra_joblib_launcher" in cfg.hydra.launcher._target_ and cfg.study.name == "quadruped_demo_study"
+@pytest.mark.parametrize(("launcher", "plugin"), [("local_cores", "hydra_joblib_launcher"),
+                                                  ("slurm", "hydra_submitit_launcher")])  # fmt: skip
+def test_study_preset_composes_with_the_shipped_launchers(launcher, plugin):
+    pytest.importorskip(f"hydra_plugins.{plugin}")
+    cfg = _compose_hydra("+experiment=quadruped_study", f"hydra/launcher={launcher}")
+    assert plugin in cfg.hydra.launcher._target_ and cfg.study.name == "quadruped_study"
+    assert cfg.hydra.sweep.dir == "runs/studies/quadruped_study"
