@@ -88,7 +88,8 @@ def test_analysis_and_replay_take_overrides_on_both_sides_of_multirun(smoke_run,
 
 @pytest.mark.slow
 def test_demo_study_launches_every_job_into_the_study_layout(tmp_path):
-    """`python launch/train.py -m +experiment=quadruped_demo_study` (two jobs side by side with local_cores)."""
+    """`python launch/train.py -m +experiment=quadruped_demo_study` (two jobs side by side with local_cores), then
+    the analysis of the study."""
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     run_app("launch/train.py", "-m", "+experiment=quadruped_demo_study", "hydra/launcher=local_cores", *SMOKE,
             cwd=tmp_path)  # fmt: skip
@@ -100,6 +101,12 @@ def test_demo_study_launches_every_job_into_the_study_layout(tmp_path):
         assert m["status"] == "finished" and f"{m['curriculum']['name']}/seed_{m['seed']}" == where
     assert manifests["walk_only/seed_0"]["curriculum"]["control"] is True
     assert manifests["walk_wiggle_bob/seed_0"]["curriculum"]["control"] is False
+    # ... and `python analysis/run.py +experiment=quadruped_demo_study` finds both and compares them
+    out = run_app("analysis/run.py", "+experiment=quadruped_demo_study", cwd=tmp_path)
+    said = out.stdout + out.stderr
+    assert "continual (walk_wiggle_bob) vs walk_only" in said
+    (report,) = (tmp_path / "runs" / "analysis").glob("*/report.html")
+    assert "walk_only" in report.read_text()
 
 
 def _listed(*groups: str) -> list[str]:
