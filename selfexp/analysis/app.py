@@ -14,9 +14,10 @@ import yaml
 
 from selfexp import dashboard, interrupt
 from selfexp.analysis import figures as F
+from selfexp.analysis import transfer
 from selfexp.analysis.comparison import compare_conditions, table_rows, terminal_summary
 from selfexp.analysis.config import AnalysisConfig, validate
-from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover
+from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover, resolve_runs
 from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.pipeline import (
     ALL_LAYERS,
@@ -177,6 +178,10 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
     out = Path(output_dir)
     timer = StageTimer()
     with timer.stage("discovery"):
+        paths = resolve_runs(list(cfg.runs), cfg.runs_root)
+    if transfer.split_transfer_runs(paths):
+        return run_transfer_analysis(cfg, paths, out, timer)
+    with timer.stage("discovery"):
         runs = discover(list(cfg.runs), cfg.runs_root)
     structure = compute_structure(
         runs,
@@ -285,6 +290,37 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         files=files,
         timing=dict(timer.seconds),
         summary=terminal_summary(comparison),
+    )
+
+
+def run_transfer_analysis(
+    cfg: AnalysisConfig, paths: list[Path], out: Path, timer: StageTimer
+) -> AnalysisResult:
+    """Transfer runs (manifest "transfer" block): pairs, paired statistics, figures and report (selfexp.analysis.transfer)."""
+    job = transfer.analyse(cfg, paths, timer)
+    interrupt.check()  # nothing is written before here
+    with timer.stage("write"):
+        try:
+            mark_output_dir(out)
+            files = dict(job.outputs)
+            files |= {f"{FIGURES_DIR}/{f.name}.png": f.png for f in job.figures}
+            files[REPORT_FILE] = job.report_html.encode()
+            for name, data in files.items():
+                atomic_write_bytes(out / name, data)
+        except OSError as exc:
+            raise AnalysisError(
+                f"cannot write the analysis outputs to {out} ({exc.strerror or exc}); "
+                "point hydra.run.dir (or runs_root) to a writable folder"
+            ) from None
+    with timer.stage("dashboard"):
+        images = {f"figures/{f.name}": out / FIGURES_DIR / f"{f.name}.png" for f in job.figures}
+        transfer.log_dashboard(cfg, out, job, timer, images)
+    return AnalysisResult(
+        output_dir=out,
+        stats=job.results,
+        files=[out / name for name in files],
+        timing=dict(timer.seconds),
+        summary="\n".join(job.verdicts),
     )
 
 

@@ -32,6 +32,22 @@ class VariantConfig:
 
 
 @dataclass
+class TransferConfig:
+    """Transfer runs (freeze / lesion interventions): the window, the tie rule and the paired tests."""
+
+    # evaluation window as fractions of each transfer's budget (the authors' 1e8-5e8 of a 5e8 budget: [0.2, 1.0])
+    window: list[float] = field(default_factory=lambda: [0.2, 1.0])
+    # ends within this many return units of each other are a tie, left out of the horizontal advantage (authors: 1.0)
+    tie: float = 1.0
+    # steps-to-level metric: the level is this fraction of the way from the random-action return to the reference
+    fraction: float = 0.8
+    # bootstrap resamples of the mean paired difference (the authors' 20,000), seeded with the job's `seed`
+    resamples: int = 20_000
+    # one-sided significance level of the verdicts; also the CI's confidence (1 - 2 alpha, two-sided)
+    alpha: float = 0.05
+
+
+@dataclass
 class AnalysisConfig:
     """Everything one analysis job needs; `runs` empty means the newest sweep or run under `runs_root`."""
 
@@ -74,6 +90,8 @@ class AnalysisConfig:
     # show a progress bar over checkpoints
     progress: bool = True
     variant: VariantConfig = field(default_factory=VariantConfig)
+    # used when runs= holds transfer runs (manifest "transfer" block): paired statistics instead of subnetworks
+    transfer: TransferConfig = field(default_factory=TransferConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
 
     @property
@@ -112,6 +130,19 @@ def validate(cfg: AnalysisConfig) -> None:
         raise AnalysisError(
             f"layers={cfg.layers} must be a non-empty list of hidden layer indices (0, 1, ...)"
         )
+    tr = cfg.transfer
+    if len(tr.window) != 2 or not 0.0 <= tr.window[0] < tr.window[1] <= 1.0:
+        raise AnalysisError(
+            f"transfer.window={list(tr.window)} must be [start, end] fractions of the budget with 0 <= start < end <= 1"
+        )
+    if not (math.isfinite(tr.tie) and tr.tie >= 0):
+        raise AnalysisError(f"transfer.tie={tr.tie} must be a finite number of return units >= 0")
+    if not 0.0 < tr.fraction <= 1.0:
+        raise AnalysisError(f"transfer.fraction={tr.fraction} must lie in (0, 1]")
+    if tr.resamples < 0:
+        raise AnalysisError(f"transfer.resamples={tr.resamples} must be >= 0")
+    if not 0.0 < tr.alpha < 0.5:
+        raise AnalysisError(f"transfer.alpha={tr.alpha} must lie in (0, 0.5)")
     if cfg.variant.subnetwork_side not in SUBNETWORK_SIDES:
         raise AnalysisError(
             f"variant.subnetwork_side={cfg.variant.subnetwork_side!r} is not one of {', '.join(SUBNETWORK_SIDES)}"

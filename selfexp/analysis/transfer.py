@@ -1,0 +1,618 @@
+"""Transfer runs (freeze / lesion interventions) in the analysis app: read, pair, measure, test, report.
+
+A transfer run's manifest has a "transfer" block (intervention, family, seed, source_run, budget_env_steps) and
+each phase is one transfer whose meta.json names its source checkpoint, source cycle, source behaviour and
+target (docs/interventions.md). Two transfers form a pair when they share (source run, source cycle, source
+behaviour, target, seed) and differ in the intervention of one comparison below. Everything is computed in
+memory; the app writes the files (app.run_analysis), so a bad input leaves no half set of outputs.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import defaultdict
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from selfexp import dashboard, rundir, runlock
+from selfexp.analysis import figures as F
+from selfexp.analysis import interventions as I
+from selfexp.analysis.config import AnalysisConfig
+from selfexp.analysis.errors import AnalysisError
+from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
+from selfexp.analysis.tables import csv_bytes, jsonable
+from selfexp.analysis.timing import StageTimer
+from selfexp.io import read_json
+
+TRANSFER_KEY = "transfer"
+RESULTS_FILE = "interventions.json"
+PAIRS_FILE = "pairs.csv"
+UNPAIRED_FILE = "unpaired.csv"
+RESULTS_SCHEMA = "selfexp-interventions/1"
+# (family, primary, reference): a metric is + when the primary does better. Lesion's primary is task-lesion,
+# as in the authors' notebooks, so + means lesioning the self hurt more; "none" is the unlesioned model.
+COMPARISONS = (
+    ("freeze", "freeze_self", "freeze_task"),
+    ("lesion", "lesion_task", "lesion_self"),
+    ("lesion", "none", "lesion_self"),
+    ("lesion", "none", "lesion_task"),
+)
+METRICS = {
+    "horizontal_advantage": "horizontal advantage",
+    "area_between": "area between curves",
+    "steps_advantage": "steps advantage",
+}
+POOLED = "pooled"
+_META_KEYS = ("source_cycle", "source_behavior", "target", "intervention", "return_history")
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Transfer:
+    """One transfer (one phase of a transfer run): its pairing key and learning curve."""
+
+    run: Path
+    phase: str
+    intervention: str
+    family: str
+    seed: int
+    source_run: str
+    source_checkpoint: str
+    source_cycle: int
+    source_behavior: str
+    target: str
+    budget: int
+    status: str
+    env_seed: int | None
+    steps: np.ndarray
+    returns: np.ndarray
+
+    @property
+    def key(self) -> tuple:
+        return (self.source_run, self.source_cycle, self.source_behavior, self.target, self.seed)
+
+    @property
+    def transition(self) -> str:
+        return f"{self.source_behavior}→{self.target}"
+
+    @property
+    def label(self) -> str:
+        return f"{self.run.parent.name}/{self.run.name}/{Path(self.phase).name}"
+
+
+@dataclass
+class TransferJob:
+    """What the transfer analysis produced, before anything is written: files by relative path, and the rest."""
+
+    outputs: dict[str, bytes]
+    report_html: str
+    results: dict
+    figures: list[FigureEntry]
+    pair_rows: list[dict]
+    stats_rows: list[dict]
+    unpaired: list[dict]
+    verdicts: list[str] = field(default_factory=list)
+
+
+def transfer_block(path: Path) -> dict | None:
+    """The manifest's "transfer" block of a run directory, or None for a training run."""
+    try:
+        manifest = rundir.read_manifest(path)
+    except rundir.RunDirError as exc:
+        raise AnalysisError(f"{path}: unreadable run directory ({exc})") from None
+    block = manifest.get(TRANSFER_KEY)
+    return block if isinstance(block, dict) else None
+
+
+def split_transfer_runs(paths: list[Path]) -> bool:
+    """True when every run is a transfer run, False when none is; a mixed set is refused in one line."""
+    kinds = {p: transfer_block(p) is not None for p in paths}
+    if all(kinds.values()):
+        return True
+    if any(kinds.values()):
+        t = next(p for p, k in kinds.items() if k)
+        o = next(p for p, k in kinds.items() if not k)
+        raise AnalysisError(
+            f"runs= mixes transfer runs ({t}) and training runs ({o}); analyse the transfer sweep on its own"
+        )
+    return False
+
+
+def _need(d: dict, key: str, where: Path, types: tuple) -> object:
+    if key not in d:
+        raise AnalysisError(
+            f"{where}: missing key {key!r} (a transfer's meta.json must have {', '.join(_META_KEYS)})"
+        )
+    v = d[key]
+    if not isinstance(v, types) or isinstance(v, bool):
+        raise AnalysisError(
+            f"{where}: key {key!r} has {v!r:.40}, expected {' or '.join(t.__name__ for t in types)}"
+        )
+    return v
+
+
+def load_transfers(path: Path) -> list[Transfer]:
+    """Every finished transfer of one transfer run (the kept attempt of each phase; failed phases included)."""
+    writer = runlock.active_writer(path)
+    if writer:
+        log.warning(f"{path} is still being written ({writer}); analysing what is finished so far")
+    manifest = rundir.read_manifest(path)
+    block = manifest[TRANSFER_KEY]
+    where = path / rundir.MANIFEST
+    for key, types in (("intervention", (str,)), ("family", (str,)), ("seed", (int,)), ("source_run", (str,)),
+                       ("budget_env_steps", (int,))):  # fmt: skip
+        _need(block, key, where, types)
+    out = []
+    for phase in manifest["phases"]:
+        rel = phase["checkpoint"] or (phase["attempts"][-1]["checkpoint"] if phase["attempts"] else None)
+        if rel is None:
+            continue
+        meta_path = path / rel / rundir.META_FILE
+        try:
+            meta = read_json(meta_path)
+        except (OSError, ValueError) as exc:
+            raise AnalysisError(f"{meta_path}: unreadable transfer metadata ({exc})") from None
+        history = _need(meta, "return_history", meta_path, (list,))
+        if meta.get("intervention", block["intervention"]) != block["intervention"]:
+            raise AnalysisError(
+                f"{meta_path}: intervention {meta.get('intervention')!r} differs from the manifest's "
+                f"{block['intervention']!r}"
+            )
+        if not history:
+            log.warning(f"{meta_path}: empty return_history; this transfer is left out")
+            continue
+        h = np.asarray(history, dtype=float)
+        if h.ndim != 2 or h.shape[1] != 2:
+            raise AnalysisError(f"{meta_path}: return_history should be [[env_steps, return], ...]")
+        out.append(
+            Transfer(
+                run=path,
+                phase=rel,
+                intervention=str(block["intervention"]),
+                family=str(block["family"]),
+                seed=int(block["seed"]),
+                source_run=str(block["source_run"]),
+                source_checkpoint=str(meta.get("source_checkpoint", "")),
+                source_cycle=int(_need(meta, "source_cycle", meta_path, (int,))),
+                source_behavior=str(_need(meta, "source_behavior", meta_path, (str,))),
+                target=str(_need(meta, "target", meta_path, (str,))),
+                budget=int(block["budget_env_steps"]),
+                status=str(phase["status"]),
+                env_seed=meta.get("seed") if isinstance(meta.get("seed"), int) else None,
+                steps=h[:, 0],
+                returns=h[:, 1],
+            )
+        )
+    return out
+
+
+def pair_up(transfers: list[Transfer]) -> tuple[list[tuple[str, Transfer, Transfer]], list[dict]]:
+    """Matched pairs (comparison, primary, reference) and one row per transfer that could not be paired."""
+    unpaired: list[dict] = []
+    index: dict[tuple, Transfer] = {}
+    for t in sorted(transfers, key=lambda t: (str(t.run), t.phase)):
+        k = (t.family, t.intervention, t.key)
+        if k in index:
+            unpaired.append(_unpaired_row(t, "", f"duplicate of {index[k].label} (same condition and key)"))
+            continue
+        index[k] = t
+    used: set[int] = set()
+    pairs = []
+    active: defaultdict[tuple[str, str], list[str]] = defaultdict(list)
+    for family, primary, reference in COMPARISONS:
+        name = f"{primary}_vs_{reference}"
+        side = {
+            c: {k[2]: t for k, t in index.items() if k[0] == family and k[1] == c}
+            for c in (primary, reference)
+        }
+        active[(family, primary)].append(reference)
+        active[(family, reference)].append(primary)
+        if not side[primary] or not side[reference]:
+            continue
+        for c, other in ((primary, reference), (reference, primary)):
+            for key, t in side[c].items():
+                if key not in side[other]:
+                    unpaired.append(
+                        _unpaired_row(
+                            t, name, f"no {other} transfer with the same source checkpoint, target and seed"
+                        )
+                    )
+        for key in sorted(set(side[primary]) & set(side[reference]), key=str):
+            a, b = side[primary][key], side[reference][key]
+            if a.budget != b.budget:
+                reason = f"budgets differ ({a.budget} vs {b.budget} env steps)"
+                unpaired += [_unpaired_row(a, name, reason), _unpaired_row(b, name, reason)]
+                continue
+            pairs.append((name, a, b))
+            used |= {id(a), id(b)}
+    for t in index.values():
+        if id(t) not in used and not any(r["phase"] == t.phase and r["run"] == str(t.run) for r in unpaired):
+            partners = active.get((t.family, t.intervention))
+            why = (
+                f"no {' or '.join(partners)} transfer runs in family {t.family}"
+                if partners
+                else f"no comparison uses intervention {t.intervention!r} in family {t.family!r}"
+            )
+            unpaired.append(_unpaired_row(t, "", why))
+    return pairs, unpaired
+
+
+def _unpaired_row(t: Transfer, comparison: str, reason: str) -> dict:
+    return {
+        "comparison": comparison,
+        "intervention": t.intervention,
+        "family": t.family,
+        "transition": t.transition,
+        "source_cycle": t.source_cycle,
+        "seed": t.seed,
+        "source_run": t.source_run,
+        "reason": reason,
+        "run": str(t.run),
+        "phase": t.phase,
+    }
+
+
+class SourceReference:
+    """Per pair, the return the target behaviour reached in the source run and its random-action return."""
+
+    def __init__(self, runs_root: Path) -> None:
+        self.runs_root = runs_root
+        self._cache: dict[str, tuple[list[rundir.Checkpoint], dict] | None] = {}
+
+    def _source(self, source_run: str, near: Path):
+        if source_run not in self._cache:
+            found = None
+            for cand in (Path(source_run), self.runs_root / source_run, near / source_run):
+                if rundir.is_run_dir(cand):
+                    try:
+                        found = (rundir.checkpoints(cand), rundir.read_manifest(cand))
+                    except (rundir.RunDirError, ValueError, OSError):
+                        found = None
+                    break
+            self._cache[source_run] = found
+        return self._cache[source_run]
+
+    def get(self, t: Transfer) -> tuple[float, float] | None:
+        """(reference, baseline) from the source run: the last phase on the target behaviour at or before the
+        source checkpoint (else the first after it); None when the source run or those numbers are missing."""
+        src = self._source(t.source_run, t.run)
+        if src is None:
+            return None
+        ckpts, manifest = src
+        on_target = [c for c in ckpts if c.behavior == t.target]
+        here = next((c for c in ckpts if str(c.path.relative_to(c.run)) == t.source_checkpoint), None)
+        if not on_target:
+            return None
+        before = [c for c in on_target if here is None or c.index <= here.index]
+        pick = before[-1] if before else on_target[0]
+        ref = pick.meta.get("final_return")
+        base = pick.meta.get("random_return", (manifest.get("random_returns") or {}).get(t.target))
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in (ref, base)) or ref <= base:
+            return None
+        return float(ref), float(base)
+
+
+def _window(t: Transfer, window: list[float]) -> tuple[float, float]:
+    return window[0] * t.budget, window[1] * t.budget
+
+
+def pair_rows(pairs, cfg: AnalysisConfig, sources: SourceReference) -> list[dict]:
+    """One row per pair: the three metrics and what they were computed from."""
+    tr = cfg.transfer
+    rows = []
+    for name, a, b in pairs:
+        x_min, x_max = _window(a, tr.window)
+        ref = sources.get(a)
+        if ref is not None:
+            reference, baseline, ref_from = ref[0], ref[1], "source_run"
+        else:  # no usable source numbers: the range both curves of the pair span over the window
+            ys = np.concatenate(
+                [np.interp(np.linspace(x_min, x_max, 201), t.steps, t.returns) for t in (a, b)]
+            )
+            reference, baseline, ref_from = float(ys.max()), float(ys.min()), "pair_range"
+        scale = reference - baseline
+        level = I.reach_level(reference, baseline, tr.fraction)
+        hadv = I.horizontal_advantage(a.steps, a.returns, b.steps, b.returns, x_min, x_max, tr.tie)
+        t_a = I.steps_to_level(a.steps, a.returns, level, x_max)
+        t_b = I.steps_to_level(b.steps, b.returns, level, x_max)
+        sadv = I.steps_advantage(t_a, t_b, x_max)
+        nan = float("nan")
+        rows.append(
+            {
+                "comparison": name,
+                "family": a.family,
+                "primary": a.intervention,
+                "reference": b.intervention,
+                "transition": a.transition,
+                "source_cycle": a.source_cycle,
+                "seed": a.seed,
+                "budget": a.budget,
+                "x_min": x_min,
+                "x_max": x_max,
+                "end_primary": float(np.interp(x_max, a.steps, a.returns)),
+                "end_reference": float(np.interp(x_max, b.steps, b.returns)),
+                "tie": hadv is None,
+                "horizontal_advantage": nan if hadv is None else hadv,
+                "area_between": I.area_between(a.steps, a.returns, b.steps, b.returns, x_min, x_max, scale)
+                if scale > 0
+                else nan,
+                "reference_return": reference,
+                "baseline_return": baseline,
+                "reference_from": ref_from,
+                "level": level,
+                "steps_primary": nan if t_a is None else t_a,
+                "steps_reference": nan if t_b is None else t_b,
+                "steps_advantage": nan if sadv is None else sadv,
+                "status_primary": a.status,
+                "status_reference": b.status,
+                "env_seed_match": a.env_seed == b.env_seed,
+                "source_run": a.source_run,
+                "primary_run": f"{a.run}/{a.phase}",
+                "reference_run": f"{b.run}/{b.phase}",
+            }
+        )
+    return rows
+
+
+def comparison_statistics(rows: list[dict], cfg: AnalysisConfig) -> dict:
+    """Per comparison and metric: the paired tests pooled and per transition, and the verdict sentences."""
+    tr = cfg.transfer
+    out: dict = {}
+    for name in dict.fromkeys(r["comparison"] for r in rows):
+        mine = [r for r in rows if r["comparison"] == name]
+        primary, reference = mine[0]["primary"], mine[0]["reference"]
+        scopes = {POOLED: mine} | {
+            t: [r for r in mine if r["transition"] == t] for t in sorted({r["transition"] for r in mine})
+        }
+        metrics: dict = {}
+        verdicts = []
+        for metric, label in METRICS.items():
+            metrics[metric] = {}
+            for scope, rs in scopes.items():
+                vals = [r[metric] for r in rs if math.isfinite(r[metric])]
+                s = I.paired_statistics(
+                    vals, seed=cfg.seed, resamples=tr.resamples, confidence=1 - 2 * tr.alpha
+                )
+                s["left_out"] = len(rs) - len(vals)
+                metrics[metric][scope] = s
+            pooled = metrics[metric][POOLED]
+            verdicts.append(
+                I.verdict(
+                    pooled,
+                    primary=primary,
+                    reference=reference,
+                    ties=pooled["left_out"],
+                    alpha=tr.alpha,
+                    metric=label,
+                )  # fmt: skip
+            )
+        out[name] = {
+            "family": mine[0]["family"],
+            "primary": primary,
+            "reference": reference,
+            "pairs": len(mine),
+            "ties": sum(r["tie"] for r in mine),
+            "metrics": metrics,
+            "verdicts": verdicts,
+        }
+    return out
+
+
+def stats_table(stats: dict) -> list[dict]:
+    """The statistics as flat rows: comparison, metric, scope, then the numbers."""
+    rows = []
+    for name, c in stats.items():
+        for metric, scopes in c["metrics"].items():
+            for scope, s in scopes.items():
+                rows.append(
+                    {
+                        "comparison": name,
+                        "metric": metric,
+                        "scope": scope,
+                        "n": s["n"],
+                        "left out": s["left_out"],
+                        "primary wins": s["n_positive"],
+                        "reference wins": s["n_negative"],
+                        "mean %": s["mean"],
+                        "median %": s["median"],
+                        "sd": s["sd"],
+                        "CI low": s["ci_low"],
+                        "CI high": s["ci_high"],
+                        "Cohen dz": s["cohen_dz"],
+                        "bootstrap P(mean>0)": s["bootstrap_share_positive"],
+                        "Wilcoxon p": s["wilcoxon_p"],
+                        "sign p": s["sign_p"],
+                        "t": s["t"],
+                        "t p": s["t_p"],
+                    }
+                )
+    return rows
+
+
+def _normalised_curves(transfers: list[Transfer], window: list[float]) -> dict:
+    """Per family and transition, per intervention: the grid and the curves as (r - P1)/(P99 - P1), for display."""
+    by: defaultdict[str, defaultdict[str, list[Transfer]]] = defaultdict(lambda: defaultdict(list))
+    for t in transfers:
+        by[t.family][t.transition].append(t)
+    out: dict = {}
+    for family, trans in sorted(by.items()):
+        out[family] = {}
+        for transition, ts in sorted(trans.items()):
+            lo = min(_window(t, window)[0] for t in ts)
+            hi = max(_window(t, window)[1] for t in ts)
+            grid = np.linspace(lo, hi, 200)
+            raw = {t_id: np.interp(grid, t.steps, t.returns) for t_id, t in enumerate(ts)}
+            p1, p99 = np.percentile(np.concatenate(list(raw.values())), [1, 99])
+            span = p99 - p1 if p99 > p1 else 1.0
+            curves: defaultdict[str, list[np.ndarray]] = defaultdict(list)
+            for t_id, t in enumerate(ts):
+                curves[t.intervention].append((raw[t_id] - p1) / span)
+            out[family][transition] = {
+                "grid": grid,
+                "curves": {k: np.array(v) for k, v in sorted(curves.items())},
+            }
+    return out
+
+
+def analyse(cfg: AnalysisConfig, paths: list[Path], timer: StageTimer) -> TransferJob:
+    """Read, pair, measure and test every transfer of `paths`; render the figures and the report in memory."""
+    with timer.stage("discovery"):
+        transfers = [t for p in paths for t in load_transfers(p)]
+    if not transfers:
+        raise AnalysisError(f"no finished transfer in {len(paths)} transfer run(s): train them first")
+    with timer.stage("statistics"):
+        pairs, unpaired = pair_up(transfers)
+        rows = pair_rows(pairs, cfg, SourceReference(Path(cfg.runs_root)))
+        stats = comparison_statistics(rows, cfg)
+        srows = stats_table(stats)
+    verdicts = [v for c in stats.values() for v in c["verdicts"]]
+    if not pairs:
+        verdicts = [
+            f"no matched pairs among {len(transfers)} transfer(s): nothing to test (see the unpaired table)"
+        ]
+    with timer.stage("figures"):
+        figures = [
+            FigureEntry(
+                f"transfer_curves_{family}",
+                f"Paired learning curves per transition ({family}): faint = one transfer, bold = mean over "
+                "transfers, returns normalised per transition as (r − P1)/(P99 − P1) over all of its transfers "
+                "(display only); dotted lines = the evaluation window.",
+                F.to_png(
+                    F.fig_transfer_curves(curves, [w * transfers[0].budget for w in cfg.transfer.window])
+                ),
+            )
+            for family, curves in _normalised_curves(transfers, cfg.transfer.window).items()
+        ]
+        figures += [
+            FigureEntry(
+                f"advantage_{name}",
+                f"{c['primary']} vs {c['reference']}: each pair's metric (dots; + = {c['primary']} better) per "
+                f"transition and pooled, with the mean and its {100 * (1 - 2 * cfg.transfer.alpha):g}% bootstrap CI; "
+                "ties and unreached levels are left out.",
+                F.to_png(
+                    F.fig_advantage([r for r in rows if r["comparison"] == name], c["metrics"], METRICS)
+                ),
+            )
+            for name, c in stats.items()
+        ]
+    run_rows = [
+        {
+            "run": f"{p.parent.name}/{p.name}",
+            **{k: v for k, v in (transfer_block(p) or {}).items() if isinstance(v, str | int | float)},
+            "transfers": sum(t.run == p for t in transfers),
+            "path": str(p),
+        }
+        for p in paths
+    ]
+    results = {
+        "schema": RESULTS_SCHEMA,
+        "settings": asdict(cfg.transfer) | {"seed": cfg.seed},
+        "runs": run_rows,
+        "transfers": len(transfers),
+        "pairs": len(rows),
+        "comparisons": stats,
+        "verdicts": verdicts,
+        "unpaired": unpaired,
+    }
+    with timer.stage("report"):
+        results["timing_s"] = dict(timer.seconds)
+        html_text = _report(cfg, results, rows, srows, unpaired, figures, timer)
+    outputs = {
+        RESULTS_FILE: _json_bytes(results),
+        PAIRS_FILE: csv_bytes(rows),
+        UNPAIRED_FILE: csv_bytes(unpaired),
+    }
+    return TransferJob(outputs, html_text, results, figures, rows, srows, unpaired, verdicts)
+
+
+def _json_bytes(obj) -> bytes:
+    import json
+
+    return (json.dumps(jsonable(obj), indent=2) + "\n").encode()
+
+
+def _report(cfg, results, rows, srows, unpaired, figures, timer) -> str:
+    tr = cfg.transfer
+    intro = [
+        f"{len(results['runs'])} transfer run(s), {results['transfers']} transfer(s), {len(rows)} matched pair(s), "
+        f"{len(unpaired)} unpaired transfer(s).",
+        f"Window: {tr.window[0]:g}–{tr.window[1]:g} of each transfer's budget; ties: ends within {tr.tie:g} return "
+        f"units; steps-to-level: {tr.fraction:g} of the way from the random-action return to the reference return; "
+        f"{tr.resamples} bootstrap resamples (seed {cfg.seed}); one-sided tests at α = {tr.alpha:g}.",
+    ]
+    lead = [
+        "<h2>Interventions: paired transfer statistics</h2>",
+        verdict_list(results["verdicts"]),
+        *[f for f in figures if f.name.startswith("advantage_")],
+        "<p>All three metrics are in % and positive when the first-named condition does better: the horizontal "
+        "advantage is the authors' rule (last upward crossing of the loser's final level, % of the window's end); "
+        "the area between curves is the mean gap over the window in % of the reference improvement over random; "
+        "the steps advantage is how much sooner the level was first reached, in % of the window's end.</p>",
+        html_table(list(srows[0]), srows) if srows else "<p>No pair to test.</p>",
+    ]
+    sections = [
+        (
+            "Pairs",
+            html_table(list(rows[0]), rows, cfg.report_max_rows) if rows else "<p>No matched pairs.</p>",
+        ),
+        (
+            "Unpaired transfers (not in any statistic)",
+            html_table(list(unpaired[0]), unpaired, cfg.report_max_rows)
+            if unpaired
+            else "<p>None: every transfer has its partner.</p>",
+        ),
+        (
+            "Transfer runs",
+            html_table(list(dict.fromkeys(k for r in results["runs"] for k in r)), results["runs"]),
+        ),
+        ("Time per stage (s)", html_table(["stage", "seconds"], [[k, v] for k, v in timer.seconds.items()])),
+    ]
+    return build_report(
+        title="selfexp transfer analysis: freeze and lesion interventions",
+        intro=intro,
+        sections=sections,
+        figures=[f for f in figures if not f.name.startswith("advantage_")],
+        config_yaml=yaml.safe_dump(jsonable(asdict(cfg)), sort_keys=False),
+        lead=lead,
+    )
+
+
+def log_dashboard(cfg: AnalysisConfig, out: Path, job: TransferJob, timer: StageTimer, images: dict) -> None:
+    """Final statistics to the run summary, the figures as images, pairs, statistics and verdicts as tables."""
+    logger = dashboard.make_logger(
+        cfg.logger,
+        exp_name=f"transfer_analysis__{out.name}",
+        log_dir=out,
+        group="analysis",
+        tags=["analysis", "transfer"],
+        config=jsonable(asdict(cfg)),
+        job_type="analysis",
+    )
+    try:
+        metrics = {f"time/{k}": v for k, v in timer.seconds.items()}
+        for name, c in job.results["comparisons"].items():
+            for metric, scopes in c["metrics"].items():
+                for scope, s in scopes.items():
+                    tag = scope.replace("→", "_to_")
+                    for key in ("n", "mean", "ci_low", "ci_high", "cohen_dz", "bootstrap_share_positive",
+                                "wilcoxon_p", "sign_p", "t_p"):  # fmt: skip
+                        if math.isfinite(s[key]):
+                            metrics[f"interventions/{name}/{metric}/{tag}/{key}"] = s[key]
+        dashboard.log_summary(logger, metrics)
+        dashboard.log_images(logger, images)
+        dashboard.log_table(logger, "tables/intervention_verdicts", ["verdict"], [[v] for v in job.verdicts])
+        for name, rows in (
+            ("tables/intervention_statistics", job.stats_rows),
+            ("tables/intervention_pairs", job.pair_rows),
+            ("tables/intervention_unpaired", job.unpaired),
+        ):
+            if rows:
+                dashboard.log_table(
+                    logger, name, list(rows[0]), [[jsonable(v) for v in r.values()] for r in rows]
+                )
+    finally:
+        dashboard.finish(logger)
