@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -132,10 +133,10 @@ def test_paired_statistics_match_scipy():
     assert s["ci_low"] == pytest.approx(boot.confidence_interval.low)
     assert s["ci_high"] == pytest.approx(boot.confidence_interval.high)
     assert s["bootstrap_share_positive"] == pytest.approx((boot.bootstrap_distribution > 0).mean())
-    # the seed fixes the bootstrap; another seed gives another (close) share
-    assert I.paired_statistics(d, seed=7, resamples=2000)["bootstrap_share_positive"] == pytest.approx(
-        I.paired_statistics(d, seed=7, resamples=2000)["bootstrap_share_positive"]
-    )
+    # the seed fixes the bootstrap; another seed draws other resamples
+    again = I.paired_statistics(d, seed=7, resamples=2000, confidence=0.9)
+    other = I.paired_statistics(d, seed=8, resamples=2000, confidence=0.9)
+    assert again["ci_low"] == s["ci_low"] and other["ci_low"] != s["ci_low"]
 
 
 def test_sign_test_reproduces_the_authors_summary():
@@ -164,6 +165,8 @@ def test_verdict_is_computed_from_the_numbers():
     null = np.array([-3, -2, -1, 1, 2, 3, -4, 4, -5, 5.0])
     v = I.verdict(I.paired_statistics(null, seed=0, resamples=1000), ties=2, **kw)
     assert "in 5 of 10 pairs, 2 tie(s) left out" in v and "no significant difference" in v
+    v = I.verdict(I.paired_statistics(-strong, seed=0, resamples=1000), ties=0, **kw)
+    assert "in 1 of 12 pairs" in v and "the reverse: freeze_task adapted faster than freeze_self" in v
 
 
 # ---------------------------------------------------------------- synthetic transfer runs
@@ -420,3 +423,19 @@ def test_analysis_app_on_a_transfer_sweep(sweep, tmp_path):
     )  # fmt: skip
     assert all((out / "figures" / p).stat().st_size > 5000 for p in pngs)
     assert list((out / "csv").rglob("*"))  # the dashboard (CSV logger) received the summary
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("window", [0.5, 0.2], "transfer.window=[0.5, 0.2] must be"),
+        ("tie", -1.0, "transfer.tie=-1.0 must be"),
+        ("fraction", 0.0, "transfer.fraction=0.0 must lie in (0, 1]"),
+        ("alpha", 0.7, "transfer.alpha=0.7 must lie in (0, 0.5)"),
+    ],
+)
+def test_transfer_settings_are_checked_naming_the_key(key, value, message):
+    from selfexp.analysis.config import TransferConfig, validate
+
+    with pytest.raises(AnalysisError, match=re.escape(message)):
+        validate(AnalysisConfig(transfer=TransferConfig(**{key: value})))

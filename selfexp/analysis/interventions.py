@@ -183,6 +183,8 @@ def paired_statistics(
         "bootstrap_share_positive": _NAN,
         "wilcoxon_stat": _NAN,
         "wilcoxon_p": _NAN,
+        # the same test the other way round, so a verdict can say when the reference did better
+        "wilcoxon_p_less": _NAN,
         "sign_p": float(sps.binomtest(n_pos, n_pos + n_neg, 0.5, alternative="greater").pvalue)
         if n_pos + n_neg
         else _NAN,
@@ -220,6 +222,7 @@ def paired_statistics(
                 "ignore"
             )  # SciPy warns that exact p-values are unavailable with ties or zeros
             w = sps.wilcoxon(x, alternative="greater")
+            out["wilcoxon_p_less"] = float(sps.wilcoxon(x, alternative="less").pvalue)
         out["wilcoxon_stat"], out["wilcoxon_p"] = float(w.statistic), float(w.pvalue)
     return out
 
@@ -255,6 +258,11 @@ def verdict(
     wp = stats["wilcoxon_p"]
     if math.isfinite(wp) and wp < alpha:
         outcome = f"{primary} adapted faster than {reference} (one-sided Wilcoxon p < {alpha:g})"
+    elif stats["wilcoxon_p_less"] < alpha:
+        outcome = (
+            f"the reverse: {reference} adapted faster than {primary} (one-sided Wilcoxon the other way, "
+            f"p = {_p(stats['wilcoxon_p_less'])})"
+        )
     else:
         outcome = f"no significant difference at α = {alpha:g} (one-sided Wilcoxon)"
     return (
