@@ -25,6 +25,7 @@ from selfexp.analysis.errors import AnalysisError
 from selfexp.io import atomic_write_json
 from selfexp.policy import NetworkSpec, PolicyNet
 from tests.conftest import run_app
+from tests.test_analysis_dashboard import wandb_records
 
 LINEAR = ([1e8, 5e8], [0.0, 100.0])  # rises linearly 0 -> 100 over the authors' window
 
@@ -378,7 +379,7 @@ def test_analysis_app_on_a_transfer_sweep(sweep, tmp_path):
     _, root = sweep
     out = tmp_path / "out"
     proc = run_app(
-        "analysis/run.py", f"runs=[{root}]", "logger=csv", f"hydra.run.dir={out}", "transfer.resamples=2000",
+        "analysis/run.py", f"runs=[{root}]", "logger=wandb", "logger.mode=offline", f"hydra.run.dir={out}", "transfer.resamples=2000",
         cwd=tmp_path,
     )  # fmt: skip
     text = proc.stdout + proc.stderr
@@ -422,7 +423,25 @@ def test_analysis_app_on_a_transfer_sweep(sweep, tmp_path):
          "advantage_none_vs_lesion_task.png"]
     )  # fmt: skip
     assert all((out / "figures" / p).stat().st_size > 5000 for p in pngs)
-    assert list((out / "csv").rglob("*"))  # the dashboard (CSV logger) received the summary
+    # the dashboard: every pooled statistic in the offline W&B run's summary, every figure in its history
+    (wandb_file,) = out.glob("wandb/offline-run-*/run-*.wandb")
+    summary, logged = {}, set()
+    for rec in wandb_records(wandb_file):
+        kind = rec.WhichOneof("record_type")
+        if kind == "summary":
+            summary.update(
+                {"/".join(i.nested_key) or i.key: json.loads(i.value_json) for i in rec.summary.update}
+            )
+        elif kind == "history":
+            logged |= {i.key or "/".join(i.nested_key) for i in rec.history.item}
+    pooled = freeze["metrics"]["area_between"]["pooled"]
+    prefix = "interventions/freeze_self_vs_freeze_task/area_between/pooled"
+    assert summary[f"{prefix}/mean"] == pytest.approx(pooled["mean"])
+    assert summary[f"{prefix}/wilcoxon_p"] == pytest.approx(pooled["wilcoxon_p"])
+    images = {
+        "/".join(k.split("/")[:2]) for k in logged if k.startswith("figures/")
+    }  # figures/<name>/width, ...
+    assert {f"figures/{Path(p).stem}" for p in pngs} <= images
 
 
 @pytest.mark.parametrize(
