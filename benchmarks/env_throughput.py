@@ -3,6 +3,8 @@
     python benchmarks/env_throughput.py [--seconds 2] [--repeats 3] [--out benchmarks/results/env_throughput.json]
 
 A "physics step" is one mj_step of one world: our env does 2 per control step (1/120 s each), Ant-v5 does 5.
+With `--robot sawyer [--task hammer-v3]` the rows are env steps per second of Meta-World's Sawyer instead: our env
+(Meta-World's task envs behind EnvBase) at 1/8/64 worlds beside one Meta-World env and Gymnasium's vector envs.
 Prints a table and writes JSON. Targets: the batched quadruped env at num_envs=64 reaches >= 90 % of MuJoCo's
 multithreaded physics-only rate for the same model and substeps, and >= 3x Gymnasium's single Ant-v5 env.
 """
@@ -10,6 +12,8 @@ multithreaded physics-only rate for the same model and substeps, and >= 3x Gymna
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib.metadata
 import json
 import os
 import platform
@@ -24,7 +28,9 @@ import torch
 from mujoco import rollout
 
 from selfexp.envs import awake, make_env
-from selfexp.robots import robot_model
+from selfexp.robots import METAWORLD_TASKS, robot_model
+
+METAWORLD_BEHAVIOR = {task: name for name, task in METAWORLD_TASKS.items()}
 
 SUBSTEPS = 2
 
@@ -208,17 +214,116 @@ def torchrl_gym_ant(seconds: float, repeats: int) -> float:
     return rate
 
 
+def _metaworld_loop(envs, seconds: float, repeats: int) -> float:
+    """Env steps/s of plain Meta-World envs stepped one after another with random actions (reset at 200 steps)."""
+    rng = np.random.default_rng(0)
+    for e in envs:
+        e.reset()
+    t = [0]
+
+    def step():
+        for e in envs:
+            e.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        t[0] += 1
+        if t[0] % 200 == 0:
+            for e in envs:
+                e.reset()
+
+    return _rate(step, len(envs), seconds, repeats)
+
+
+def _gym_metaworld(task: str, seed: int):
+    """Gymnasium's Meta-World/MT1 env with CW's 200-step limit (importable, so AsyncVectorEnv's workers build it)."""
+    import gymnasium as gym
+    import metaworld  # noqa: F401  (registers the Meta-World/* ids in this process)
+
+    return gym.make(
+        "Meta-World/MT1", env_name=task, seed=seed, max_episode_steps=200, disable_env_checker=True
+    )
+
+
+def sawyer_main(args) -> None:
+    """The --robot sawyer table: env steps/s (one control step of one world), Meta-World v3."""
+    import gymnasium as gym
+
+    from selfexp.envs.metaworld import task_benchmark, task_world
+
+    task, s, r = args.task, args.seconds, args.repeats
+    sizes = [int(x) for x in (args.sizes or "1,8,64").split(",")]
+    rows = []
+
+    def add(what, n, rate):
+        rows.append({"what": what, "num_envs": n, "env_steps_per_s": rate})
+        print(f"  {what:<58} {n:>5} {rate:>12,.0f}", flush=True)
+
+    def make_gym(i):
+        return functools.partial(_gym_metaworld, task, i)
+
+    print(f"{task}: {'what':<52} {'N':>5} {'env steps/s':>12}")
+    mt1 = task_benchmark(task, 0)
+    add("Meta-World env, SawyerXYZEnv.step loop", 1, _metaworld_loop([task_world(mt1, task, 0)], s, r))
+    single = make_gym(0)()
+    single.reset(seed=0)
+    single.action_space.seed(0)
+
+    def gym_step():
+        *_, term, trunc, _ = single.step(single.action_space.sample())
+        if term or trunc:
+            single.reset()
+
+    add("Gymnasium make('Meta-World/MT1'), single env", 1, _rate(gym_step, 1, s, r))
+    single.close()
+    for mode, cls in (("Sync", gym.vector.SyncVectorEnv), ("Async", gym.vector.AsyncVectorEnv)):
+        for n in (2, 8):
+            venv = cls([make_gym(i) for i in range(n)])
+            venv.reset(seed=0)
+            venv.action_space.seed(0)
+            add(
+                f"Gymnasium {mode}VectorEnv",
+                n,
+                _rate(lambda v=venv: v.step(v.action_space.sample()), n, s, r),
+            )
+            venv.close()
+    for n in sizes:
+        env = make_env("sawyer", METAWORLD_BEHAVIOR[task], num_envs=n, seed=0)
+        td = env.reset()
+
+        def step(env=env):
+            nonlocal td
+            td = env.rand_action(td)
+            _, td = env.step_and_maybe_reset(td)
+
+        add("selfexp MetaWorldEnv (Meta-World's envs in a loop)", n, _rate(step, n, s, r))
+        env.close()
+    single_rate = rows[0]["env_steps_per_s"]
+    ours = {x["num_envs"]: x["env_steps_per_s"] for x in rows if x["what"].startswith("selfexp")}
+    rel = ", ".join(f"{n} worlds {v / single_rate:.2f}x" for n, v in ours.items())
+    print(f"\nrelative to one Meta-World env: {rel}")
+    out = Path(args.out or "benchmarks/results/env_throughput_sawyer.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"robot": "sawyer", "task": task, "cpus": os.cpu_count(), "mujoco": mujoco.__version__,
+            "metaworld": importlib.metadata.version("metaworld"), "seconds": s, "repeats": r}  # fmt: skip
+    out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--robot", default="quadruped")
-    ap.add_argument("--sizes", default="1,16,64,256")
-    ap.add_argument("--out", default="benchmarks/results/env_throughput.json")
+    ap.add_argument("--sizes", default=None, help="numbers of worlds (default 1,16,64,256; sawyer 1,8,64)")
+    ap.add_argument(
+        "--out", default=None, help="JSON file (default benchmarks/results/env_throughput[_sawyer].json)"
+    )
+    ap.add_argument("--task", default="hammer-v3", help="the Meta-World task of --robot sawyer")
     ap.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd env rows")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    sizes = [int(s) for s in args.sizes.split(",")]
+    if args.robot == "sawyer":
+        return sawyer_main(args)
+    args.out = args.out or "benchmarks/results/env_throughput.json"
+    sizes = [int(s) for s in (args.sizes or "1,16,64,256").split(",")]
     ncpu = os.cpu_count() or 1
     s, r = args.seconds, args.repeats
     rows = []

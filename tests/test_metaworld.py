@@ -205,10 +205,11 @@ def test_sawyer_trains_through_the_app_and_the_analysis_reads_its_four_layers(tm
     assert [p["behavior"] for p in m["phases"]] == ["hammer", "faucet_close", "peg_unplug_side"]
     assert m["robot"]["obs_dim"] == 39 and m["robot"]["action_dim"] == 4
     assert m["robot"]["joint_names"] == list(SAWYER_ARM_JOINTS) and m["robot"]["control_dt"] == 0.0125
-    assert (
-        m["network"]["hidden_layers"] == [f"hidden_{i}" for i in range(4)]
-        and m["network"]["head"] == "log_std"
-    )
+    assert m["network"]["hidden_layers"] == [f"hidden_{i}" for i in range(4)]
+    assert m["network"]["head"] == "log_std"
+    # a random policy's success beside its return, per task
+    assert set(m["random_success"]) == {"hammer", "faucet_close", "peg_unplug_side"}
+    assert all(0.0 <= v <= 1.0 for v in m["random_success"].values())
     for ck in rundir.checkpoints(run):
         assert ck.meta["pass_metric"] == "success" and 0.0 <= ck.meta["success_rate"] <= 1.0
         ref = ck.reference()
