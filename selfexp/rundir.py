@@ -41,7 +41,10 @@ from selfexp.io import (
 )
 from selfexp.policy import NetworkSpec, PolicyNet
 
-SCHEMA_VERSION = 1
+# 2: a transfer run's manifest has a "transfer" block and its phases an intervention.json (docs/interventions.md)
+SCHEMA_VERSION = 2
+# versions this selfexp reads: version 1 lacks only what version 2 added
+READABLE_VERSIONS = (1, 2)
 RUN_KIND = "selfexp-run"
 MANIFEST = "manifest.json"
 CONFIG_FILE = "config.yaml"
@@ -155,10 +158,10 @@ class RunManifest:
         _check_keys(d, {"kind": _STR, "schema_version": _INT}, where)
         if d["kind"] != RUN_KIND:
             raise RunDirError(f"{source}: not a selfexp run manifest (kind={d['kind']!r})")
-        if d["schema_version"] != SCHEMA_VERSION:
+        if d["schema_version"] not in READABLE_VERSIONS:
             raise RunDirError(
                 f"{source}: run directory schema version {d['schema_version']} is not supported "
-                f"(this selfexp reads version {SCHEMA_VERSION})"
+                f"(this selfexp reads versions {', '.join(map(str, READABLE_VERSIONS))})"
             )
         _check_keys(d, spec, where)
         _check_keys(d["robot"], _ROBOT_KEYS, f"{where} robot")
@@ -268,8 +271,10 @@ def write_checkpoint(
     critic: Mapping[str, torch.Tensor] | None,
     meta: Mapping[str, Any],
     reference: Mapping[str, np.ndarray] | None,
+    files: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write one attempt's folder into a temporary folder and publish it with a rename."""
+    """Write one attempt's folder into a temporary folder and publish it with a rename; `files` are further JSON
+    files by name (a transfer's intervention.json)."""
     run = Path(run)
     final = run / rel
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -281,6 +286,8 @@ def write_checkpoint(
         if reference is not None:
             save_npz(tmp / REFERENCE_FILE, **reference)
         atomic_write_json(tmp / META_FILE, {"schema_version": SCHEMA_VERSION, **dict(meta)})
+        for name, data in (files or {}).items():
+            atomic_write_json(tmp / name, data)
         atomic_publish_dir(tmp, final)
     except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -105,16 +105,6 @@ def find_checkpoint(source: str | os.PathLike, phase: str = "last") -> tuple[run
     return found[-1], manifest
 
 
-def train_env_options(tc) -> dict:
-    """make_env's options of a training config (selfexp.config.TrainConfig), as the training runner sets them."""
-    return {
-        "max_episode_steps": tc.profile.max_episode_steps,
-        "terminate_on_fall": tc.robot.terminate_on_fall,
-        "reset_noise_scale": tc.robot.reset_noise_scale,
-        "xml_path": tc.robot.xml_path,
-    }
-
-
 def rollout_env(checkpoint: rundir.Checkpoint, manifest: dict) -> RolloutEnv:
     """The env the checkpoint was trained in, read from the run's saved training config.
 
@@ -123,6 +113,7 @@ def rollout_env(checkpoint: rundir.Checkpoint, manifest: dict) -> RolloutEnv:
     from omegaconf import OmegaConf
 
     from selfexp.config import TrainConfig
+    from selfexp.training.env import env_options
 
     run = checkpoint.run
     try:
@@ -146,7 +137,7 @@ def rollout_env(checkpoint: rundir.Checkpoint, manifest: dict) -> RolloutEnv:
         )
     if checkpoint.behavior not in tc.behaviors:
         raise RecordError(f"{path}: no config for behaviour {checkpoint.behavior!r} of {checkpoint.name}")
-    return RolloutEnv(tc.behaviors[checkpoint.behavior], train_env_options(tc), str(path))
+    return RolloutEnv(tc.behaviors[checkpoint.behavior], env_options(tc), str(path))
 
 
 def simulate(

@@ -5,61 +5,37 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
-import time
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 import yaml
-from tqdm import tqdm
 
 from selfexp import dashboard, interrupt, rundir
 from selfexp.config import TrainConfig
-from selfexp.envs import BatchedMujocoEnv, deterministic_rollout, make_env
+from selfexp.envs import BatchedMujocoEnv, deterministic_rollout
 from selfexp.io import load_tensors
 from selfexp.policy import PolicyNet
 from selfexp.runlock import RunLock
 from selfexp.training.compile import resolve_backend
-from selfexp.training.plateau import PlateauDetector, PlateauStats
-from selfexp.training.sac import NonFiniteLoss, SACAgent, make_agent, make_replay_buffer, network_spec
-
-# what the replay buffer keeps of each transition
-_RB_KEYS = (
-    "observation",
-    "action",
-    ("next", "observation"),
-    ("next", "reward"),
-    ("next", "done"),
-    ("next", "terminated"),
-    ("next", "truncated"),
+from selfexp.training.env import make_train_env
+from selfexp.training.phase import (
+    NO_HOOKS,
+    AttemptResult,
+    AttemptSpec,
+    PhaseHooks,
+    PhaseTrainer,
+    threads_text,
 )
+from selfexp.training.sac import network_spec
+
+__all__ = ["AttemptResult", "CurriculumRunner", "RunConfigMismatch", "config_changes", "phase_seed"]
 
 
 class RunConfigMismatch(ValueError):
     """The run directory holds a run of another robot, network, curriculum or seed."""
-
-
-@dataclass
-class AttemptResult:
-    """The outcome of training one phase attempt."""
-
-    status: str
-    reason: str
-    env_steps: int
-    updates: int
-    final_return: float
-    stats: PlateauStats
-    wall_time_s: float
-    actor: dict[str, torch.Tensor]
-    critic: dict[str, torch.Tensor]
-    episodes: int = 0
-    # share of the last window_episodes episodes with a task success (None: the robot reports none)
-    success_rate: float | None = None
-    history: list[tuple[int, float]] = field(default_factory=list)
 
 
 def _spawned_seed(seed: int, *key: int) -> int:
@@ -150,6 +126,16 @@ def config_changes(saved: dict, now: dict, accepted: list[dict] = ()) -> tuple[d
     return refused, ok
 
 
+@dataclass(frozen=True)
+class PlannedPhase:
+    """Where one phase sits in the run: its cycle, its position in the cycle and its behaviour."""
+
+    index: int
+    cycle: int
+    position: int
+    behavior: str
+
+
 class CurriculumRunner:
     """Trains one SAC policy through the configured curriculum into `run_dir`."""
 
@@ -160,7 +146,6 @@ class CurriculumRunner:
         self.echo = echo
         self.device = torch.device(cfg.device)
         self.logger = None
-        self._physics_threads_said: int | None = None
         probe = self._make_env(cfg.curriculum.behaviors[0], num_envs=1, seed=0)
         self.robot = probe.robot
         self.action_spec_1 = probe.action_spec
@@ -172,25 +157,13 @@ class CurriculumRunner:
                 f"plateau.pass_metric=success: robot {cfg.robot.name!r} reports no task success; use return"
             )
         self.spec = network_spec(cfg.network, self.robot.obs_dim, self.robot.action_dim)
+        self.trainer = PhaseTrainer(cfg, self.spec, self.device, echo=echo)
 
     # --------------------------------------------------------------------------------- environment
     def _make_env(
         self, behavior: str, *, num_envs: int, seed: int, keep_awake: bool = False
     ) -> BatchedMujocoEnv:
-        c = self.cfg
-        return make_env(
-            c.robot.name,
-            c.behaviors[behavior],
-            num_envs=num_envs,
-            seed=seed,
-            max_episode_steps=c.profile.max_episode_steps,
-            terminate_on_fall=c.robot.terminate_on_fall,
-            reset_noise_scale=c.robot.reset_noise_scale,
-            xml_path=c.robot.xml_path,
-            compile=c.profile.compile_env,
-            device=c.device,
-            keep_cores_awake=keep_awake,
-        )
+        return make_train_env(self.cfg, behavior, num_envs=num_envs, seed=seed, keep_awake=keep_awake)
 
     # --------------------------------------------------------------------------------- manifest
     def _robot_info(self) -> dict:
@@ -217,6 +190,10 @@ class CurriculumRunner:
             "carry": c.sac.carry,
         }
 
+    def _manifest_extra(self) -> dict:
+        """Keys a new run's manifest has beside the common ones (a transfer run's "transfer" block)."""
+        return {}
+
     def _config_data(self) -> dict:
         return dataclasses.asdict(self.cfg)
 
@@ -230,10 +207,11 @@ class CurriculumRunner:
         where = f"{self.run_dir}"
         rundir.check_compatible(m, robot=self.robot.name, network=self.spec, source=where)
         saved = m["curriculum"]
-        if saved["behaviors"] != list(self.cfg.curriculum.behaviors) or m["seed"] != self.cfg.seed:
+        now = self._curriculum_info()
+        if saved["behaviors"] != now["behaviors"] or m["seed"] != self.cfg.seed:
             raise RunConfigMismatch(
                 f"{where}: holds curriculum {saved['name']} {saved['behaviors']} seed {m['seed']}, not "
-                f"{self.cfg.curriculum.name} {list(self.cfg.curriculum.behaviors)} seed {self.cfg.seed}; "
+                f"{now['name']} {now['behaviors']} seed {self.cfg.seed}; "
                 "use another runs_root or hydra.run.dir"
             )
         saved_config = rundir.read_train_config(self.run_dir)  # {} for a run without a saved config
@@ -251,9 +229,10 @@ class CurriculumRunner:
         found = self._check_resume()
         if found is not None:
             m, accepted = found
-            if saved_cycles_differ := m["curriculum"]["cycles"] != self.cfg.profile.cycles:
+            cycles = self._curriculum_info()["cycles"]
+            if saved_cycles_differ := m["curriculum"]["cycles"] != cycles:
                 # more cycles extend a run; the manifest records the new length
-                m["curriculum"]["cycles"] = self.cfg.profile.cycles
+                m["curriculum"]["cycles"] = cycles
             unfinished = m["status"] != "finished" or m["next_phase"] < self.total_phases
             if accepted and unfinished:
                 # what this resume changed, so the manifest says which settings each part of the run had
@@ -269,6 +248,7 @@ class CurriculumRunner:
             network=self.spec,
             curriculum=self._curriculum_info(),
             extra={
+                **self._manifest_extra(),
                 "profile": self.cfg.profile.name,
                 "seeding": self.cfg.seeding,
                 "total_env_steps": 0,
@@ -312,7 +292,7 @@ class CurriculumRunner:
             )
         else:
             self.echo(
-                f"selfexp: training {self.cfg.robot.name} through {self.cfg.curriculum.name} "
+                f"selfexp: training {self.cfg.robot.name} through {self._curriculum_info()['name']} "
                 f"({self.total_phases} phases, profile {self.cfg.profile.name}, seed {self.cfg.seed}) into {self.run_dir}"
             )
         if backend is not None:
@@ -323,7 +303,7 @@ class CurriculumRunner:
         # the envs made below step their worlds on at most as many threads (EnvConfig.nthread=0), fewer where a
         # thread would have too little physics to pay for itself; each phase's env says how many it took
         n = torch.get_num_threads()
-        self.echo(f"selfexp: {_threads(n)} for the learner")
+        self.echo(f"selfexp: {threads_text(n)} for the learner")
         c = self.cfg
         self.logger = dashboard.make_logger(
             c.logger,
@@ -352,7 +332,7 @@ class CurriculumRunner:
 
     def _random_returns(self, manifest: dict) -> None:
         """A uniform random policy's mean episode return per behaviour, measured once per run."""
-        for position, b in enumerate(dict.fromkeys(self.cfg.curriculum.behaviors)):
+        for position, b in enumerate(dict.fromkeys(self._curriculum_info()["behaviors"])):
             if b in manifest["random_returns"]:
                 continue
             seed = baseline_seed(self.cfg.seed, position, self.cfg.seeding)
@@ -364,9 +344,6 @@ class CurriculumRunner:
                 td = env.rollout(self.cfg.profile.max_episode_steps, break_when_any_done=False)
             manifest["random_returns"][b] = float(td["next", "reward"].sum(-2).mean())
             manifest.setdefault("random_return_seeds", {})[b] = seed
-            if ("next", "episode_success") in td.keys(True):  # the share of its episodes with a success
-                success = td["next", "episode_success"][..., -1, :].float().mean()
-                manifest.setdefault("random_success", {})[b] = float(success)
             env.close()
             interrupt.check()
         rundir.write_manifest(self.run_dir, manifest)
@@ -387,21 +364,59 @@ class CurriculumRunner:
             ) from None
         return actor, critic
 
+    # --------------------------------------------------------------------------------- what each phase is
+    # (a subclass, e.g. selfexp.training.transfer.TransferRunner, plans other phases through these)
+    def plan(self, index: int) -> PlannedPhase:
+        """The cycle, position and behaviour of the run's `index`-th phase."""
+        behaviors = self.cfg.curriculum.behaviors
+        cycle, position = divmod(index, len(behaviors))
+        return PlannedPhase(index, cycle, position, behaviors[position])
+
+    @property
+    def max_retries(self) -> int:
+        return self.cfg.plateau.max_retries
+
+    def attempt_seed(self, phase: PlannedPhase, attempt: int) -> int:
+        return phase_seed(self.cfg.seed, phase.cycle, phase.position, attempt, self.cfg.seeding)
+
+    def phase_inputs(self, manifest: dict, phase: PlannedPhase) -> tuple[dict | None, dict | None]:
+        """The (actor, critic) weights the phase starts from: the run's incoming checkpoint."""
+        return self._incoming_weights(manifest)
+
+    def phase_hooks(self, phase: PlannedPhase) -> PhaseHooks:
+        return NO_HOOKS
+
+    def phase_budget(self, phase: PlannedPhase) -> int | None:
+        """A fixed env-step budget, or None for plateau switching."""
+        return None
+
+    def phase_record(self, phase: PlannedPhase) -> tuple[dict, dict]:
+        """(extra meta.json keys, extra JSON files by name) written into each attempt's folder."""
+        return {}, {}
+
+    def accept(self, manifest: dict, checkpoint: str) -> None:
+        """A kept attempt becomes the next phase's incoming weights."""
+        manifest["incoming"] = checkpoint
+
+    # --------------------------------------------------------------------------------- one phase
     def _run_phase(self, manifest: dict) -> None:
         c = self.cfg
         index = manifest["next_phase"]
-        per_cycle = len(c.curriculum.behaviors)
-        cycle, position = divmod(index, per_cycle)
-        behavior = c.curriculum.behaviors[position]
+        phase = self.plan(index)
+        cycle, behavior = phase.cycle, phase.behavior
         pending = manifest.get("pending")
         if not pending or pending["index"] != index:
             pending = {"index": index, "cycle": cycle, "behavior": behavior, "attempts": []}
-        actor_in, critic_in = self._incoming_weights(manifest)
+        actor_in, critic_in = self.phase_inputs(manifest, phase)
+        hooks, budget = self.phase_hooks(phase), self.phase_budget(phase)
+        extra_meta, extra_files = self.phase_record(phase)
         attempt = len(pending["attempts"])
-        while attempt <= c.plateau.max_retries:
-            seed = phase_seed(c.seed, cycle, position, attempt, c.seeding)
+        while attempt <= self.max_retries:
+            seed = self.attempt_seed(phase, attempt)
             rel = f"{rundir.PHASES_DIR}/{rundir.attempt_dirname(index, cycle, behavior, attempt)}"
-            result = self._train_attempt(index, cycle, behavior, attempt, seed, actor_in, critic_in, manifest)
+            result = self._train_attempt(
+                index, cycle, behavior, attempt, seed, actor_in, critic_in, manifest, hooks, budget
+            )
             reference = self._reference(behavior, result.actor, seed)
             meta = {
                 "phase": index,
@@ -427,9 +442,16 @@ class CurriculumRunner:
                 # (phase env steps, mean return of the recent window) at every log interval
                 "return_history": [[s, r] for s, r in result.history if math.isfinite(r)],
                 "created": rundir.now_iso(),
+                **extra_meta,
             }
             rundir.write_checkpoint(
-                self.run_dir, rel, actor=result.actor, critic=result.critic, meta=meta, reference=reference
+                self.run_dir,
+                rel,
+                actor=result.actor,
+                critic=result.critic,
+                meta=meta,
+                reference=reference,
+                files=extra_files,
             )
             pending["attempts"].append(
                 {
@@ -448,7 +470,7 @@ class CurriculumRunner:
             self._log({"phase/attempt_success": float(result.status == rundir.SUCCESS)}, manifest)
             if result.status == rundir.SUCCESS:
                 break
-            then = "retrying with a new seed" if attempt < c.plateau.max_retries else "no retries left"
+            then = "retrying with a new seed" if attempt < self.max_retries else "no retries left"
             self.echo(
                 f"selfexp: phase {index} (cycle {cycle}, {behavior}) attempt {attempt} failed: {result.reason}, "
                 f"return {result.final_return:.1f}; {then}"
@@ -457,10 +479,10 @@ class CurriculumRunner:
         last = pending["attempts"][-1]
         if last["status"] == rundir.SUCCESS:
             status, outcome, checkpoint = rundir.SUCCESS, "success", last["checkpoint"]
-            manifest["incoming"] = checkpoint
+            self.accept(manifest, checkpoint)
         elif c.plateau.on_fail == "accept":
             status, outcome, checkpoint = rundir.FAILED, "accepted_failed", last["checkpoint"]
-            manifest["incoming"] = checkpoint
+            self.accept(manifest, checkpoint)
         else:
             status, outcome, checkpoint = rundir.FAILED, "reverted", None
         manifest["phases"].append(
@@ -517,192 +539,22 @@ class CurriculumRunner:
         actor_in: dict | None,
         critic_in: dict | None,
         manifest: dict,
+        hooks: PhaseHooks = NO_HOOKS,
+        budget: int | None = None,
     ) -> AttemptResult:
-        from torchrl.collectors import Collector
-        from torchrl.envs import RewardSum, TransformedEnv
-
-        c, p = self.cfg, self.cfg.profile
-        torch.manual_seed(seed)
-        np.random.seed(seed % 2**32)
-        env = self._make_env(behavior, num_envs=p.num_envs, seed=seed, keep_awake=p.keep_cores_awake)
-        if env.physics_threads != self._physics_threads_said:
-            k = self._physics_threads_said = env.physics_threads
-            awake = ", cores kept awake" if p.keep_cores_awake else ""
-            self.echo(f"selfexp: physics of {p.num_envs} worlds on {_threads(k)}{awake}")
-        tenv = TransformedEnv(env, RewardSum())
-        agent: SACAgent = make_agent(c.network, c.sac, self.spec, env.action_spec, self.device)
-        if actor_in is not None:
-            agent.load_actor_state(actor_in)
-        if critic_in is not None:
-            agent.load_critic_state(critic_in)
-        rb = make_replay_buffer(p.buffer_size, p.batch_size, self.device)
-        frames = p.num_envs * p.steps_per_batch
-        warmup = -(-p.warmup_steps // frames) * frames  # whole collector batches
-        collector = Collector(
-            tenv,
-            agent.actor,
-            frames_per_batch=frames,
-            total_frames=-1,
-            init_random_frames=warmup,
-            device=self.device,
-            auto_register_policy_transforms=False,
+        self.trainer.logger = self.logger
+        spec = AttemptSpec(
+            index=index,
+            cycle=cycle,
+            behavior=behavior,
+            attempt=attempt,
+            seed=seed,
+            actor_in=actor_in,
+            critic_in=critic_in,
+            base_step=manifest["total_env_steps"],
+            budget=budget,
         )
-        collector.set_seed(seed)
-        detector = PlateauDetector(
-            c.plateau.window_episodes,
-            c.plateau.min_return_for(behavior),
-            c.plateau.rel_change,
-            c.plateau.std_coeff,
-        )
-        base_step = manifest["total_env_steps"]
-        steps = updates = 0
-        update_credit = 0.0
-        status, reason = None, "max_steps"
-        stats = detector.stats()
-        history: list[tuple[int, float]] = []
-        t_start = time.perf_counter()
-        t_collect = t_update = 0.0
-        last_log = 0
-        checked_episodes = -1
-        # the last window's episodes: whether each had a task success (robots that report one)
-        successes: deque[bool] = deque(maxlen=c.plateau.window_episodes)
-        losses: dict[str, torch.Tensor] = {}
-        bar = tqdm(
-            total=c.plateau.max_steps,
-            desc=f"p{index:03d} c{cycle} {behavior} a{attempt}",
-            unit="step",
-            unit_scale=True,
-            dynamic_ncols=True,
-            mininterval=1.0,
-            file=sys.stderr,
-        )
-        try:
-            t0 = time.perf_counter()
-            for data in collector:
-                t1 = time.perf_counter()
-                t_collect += t1 - t0
-                n = data.numel()
-                steps += n
-                done = data["next", "done"].squeeze(-1)
-                if bool(done.any()):
-                    finished = data["next", "episode_reward"].squeeze(-1)[done]
-                    detector.add(finished.tolist())
-                    if ("next", "episode_success") in data.keys(True):
-                        successes.extend(data["next", "episode_success"].squeeze(-1)[done].tolist())
-                rb.extend(data.select(*_RB_KEYS).reshape(-1))
-                if steps >= warmup and len(rb) >= p.batch_size:
-                    update_credit += p.updates_per_step * p.steps_per_batch
-                    while update_credit >= 1.0:
-                        losses = agent.update(rb.sample())
-                        updates += 1
-                        update_credit -= 1.0
-                t0 = time.perf_counter()
-                t_update += t0 - t1
-                collector.update_policy_weights_()
-                bar.update(n)
-                interrupt.check()  # a Ctrl-C stops here, between batches (see selfexp.interrupt)
-                if steps - last_log >= p.log_every:
-                    last_log = steps
-                    stats = detector.stats()
-                    history.append((steps, detector.recent_mean()))
-                    self._log_progress(
-                        data,
-                        losses,
-                        stats,
-                        detector,
-                        steps,
-                        updates,
-                        t_start,
-                        t_collect,
-                        t_update,
-                        base_step + steps,
-                        bar,
-                    )
-                    if successes:
-                        rate = {"train/success_rate": float(np.mean(successes))}
-                        self._log(rate, manifest, base_step + steps)
-                if steps >= c.plateau.min_steps and detector.episodes != checked_episodes:
-                    checked_episodes = detector.episodes  # the windows only change when episodes end
-                    stats = detector.stats()
-                    if stats.plateaued:
-                        reason = "plateau"
-                        break
-                if steps >= c.plateau.max_steps:
-                    break
-        except NonFiniteLoss as exc:
-            status, reason = rundir.FAILED, f"nan_loss: {exc}"
-        finally:
-            bar.close()
-            collector.shutdown()
-            tenv.close(raise_if_closed=False)
-        stats = detector.stats()
-        final = stats.mu_recent if stats.full else detector.recent_mean()
-        success_rate = float(np.mean(successes)) if successes else None
-        if status is None and c.plateau.pass_metric == "success":
-            if success_rate is not None and success_rate >= c.plateau.pass_success:
-                status = rundir.SUCCESS
-            else:
-                status = rundir.FAILED
-                rate, need = success_rate or 0.0, c.plateau.pass_success
-                reason = f"{reason}; success rate {rate:.2f} below the pass threshold {need:g}"
-        if status is None:
-            threshold = c.plateau.pass_return_for(behavior)
-            if math.isfinite(final) and final >= threshold:
-                status = rundir.SUCCESS
-            else:
-                status = rundir.FAILED
-                reason = f"{reason}; final return {final:.1f} below the pass threshold {threshold:g}"
-        return AttemptResult(
-            status=status,
-            reason=reason,
-            env_steps=steps,
-            updates=updates,
-            final_return=float(final) if math.isfinite(final) else float("nan"),
-            stats=stats,
-            wall_time_s=time.perf_counter() - t_start,
-            actor=agent.actor_state(),
-            critic=agent.critic_state(),
-            episodes=detector.episodes,
-            history=history,
-            success_rate=success_rate,
-        )
-
-    def _log_progress(
-        self, data, losses, stats, detector, steps, updates, t_start, t_collect, t_update, global_step, bar
-    ) -> None:
-        elapsed = time.perf_counter() - t_start
-        metrics: dict[str, Any] = {
-            "train/episode_return": detector.recent_mean(),
-            "train/episodes": detector.episodes,
-            "train/reward": float(data["next", "reward"].mean()),
-            "train/phase_env_steps": steps,
-            "train/updates": updates,
-            "time/collect_s": t_collect,
-            "time/update_s": t_update,
-            "time/elapsed_s": elapsed,
-            "time/env_steps_per_s": steps / max(elapsed, 1e-9),
-        }
-        terms = data["next", "reward_terms"]
-        for k in terms.keys():
-            metrics[f"reward_terms/{k}"] = float(terms[k].mean())
-        for k, v in losses.items():
-            metrics[f"train/{k}"] = float(v)
-        for k in ("mu_prev", "mu_recent", "sigma", "rel_change"):
-            metrics[f"plateau/{k}"] = getattr(stats, k)
-        metrics["plateau/plateaued"] = float(stats.plateaued)
-        bar.set_postfix(ret=f"{detector.recent_mean():.1f}", upd=updates, refresh=False)
-        dashboard.log_metrics(self.logger, {k: v for k, v in metrics.items() if _finite(v)}, global_step)
-
-
-def _threads(k: int) -> str:
-    return f"{k} thread{'s' if k != 1 else ''}"
-
-
-def _finite(v) -> bool:
-    try:
-        return math.isfinite(float(v))
-    except (TypeError, ValueError):
-        return False
+        return self.trainer.train(spec, hooks)
 
 
 SUMMARY_COLUMNS = (
