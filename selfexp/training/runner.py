@@ -344,6 +344,9 @@ class CurriculumRunner:
                 td = env.rollout(self.cfg.profile.max_episode_steps, break_when_any_done=False)
             manifest["random_returns"][b] = float(td["next", "reward"].sum(-2).mean())
             manifest.setdefault("random_return_seeds", {})[b] = seed
+            if ("next", "episode_success") in td.keys(True):  # the share of its episodes with a success
+                success = td["next", "episode_success"][..., -1, :].float().mean()
+                manifest.setdefault("random_success", {})[b] = float(success)
             env.close()
             interrupt.check()
         rundir.write_manifest(self.run_dir, manifest)
