@@ -221,6 +221,12 @@ def test_sawyer_trains_through_the_app_and_the_analysis_reads_its_four_layers(tm
         np.testing.assert_allclose(
             net.act_deterministic(torch.from_numpy(ref["observations"])).numpy(), ref["actions"], atol=1e-6
         )
+    # Continual World's metrics in the run: every task's success after every phase, forgetting per cycle
+    cw = json.loads((run / "continual_world.json").read_text())
+    assert [r["behavior"] for r in cw["success_after_phase"]] == ["hammer", "faucet_close", "peg_unplug_side"]
+    assert all(0.0 <= r[t] <= 1.0 for r in cw["success_after_phase"] for t in cw["tasks"])
+    (cycle,) = cw["cycles"]
+    assert set(cycle["forgetting"]) == set(cw["tasks"]) and cycle["forgetting"]["peg_unplug_side"] == 0.0
     run_app("analysis/run.py", f"runs=[{run}]", "logger=none", cwd=tmp_path)
     (table,) = (tmp_path / "runs" / "analysis").glob("*/checkpoints.csv")
     rows = table.read_text().splitlines()
@@ -247,3 +253,30 @@ def test_success_as_pass_metric_is_refused_for_a_robot_without_success(tmp_path)
         "plateau.pass_metric=success: robot 'quadruped' reports no task success" in proc.stderr + proc.stdout
     )
     assert not (tmp_path / "run" / "manifest.json").exists()
+
+
+def test_forgetting_is_success_after_the_own_phase_minus_at_the_cycle_end(monkeypatch, tmp_path):
+    """Continual World's F_i = p_i(end of task i) - p_i(end of the sequence), per cycle, on a scripted run."""
+    from selfexp import continual_world as cw
+
+    table = {  # (checkpoint, task) -> success rate
+        ("a", "hammer"): 0.8, ("a", "faucet_close"): 0.1,
+        ("b", "hammer"): 0.3, ("b", "faucet_close"): 0.9,
+    }  # fmt: skip
+    phases = [
+        {"index": 0, "cycle": 0, "behavior": "hammer", "checkpoint": "a"},
+        {"index": 1, "cycle": 0, "behavior": "faucet_close", "checkpoint": "b"},
+        # a reverted phase keeps the policy it started from
+        {"index": 2, "cycle": 1, "behavior": "hammer", "checkpoint": None},
+    ]
+    manifest = {"curriculum": {"behaviors": ["hammer", "faucet_close"]}, "robot": {"max_episode_steps": 200},
+                "phases": phases}  # fmt: skip
+    monkeypatch.setattr(cw.rundir, "read_manifest", lambda run: manifest)
+    monkeypatch.setattr(cw.rundir, "load_actor", lambda path, m: path.name)
+    monkeypatch.setattr(cw, "success_rate", lambda net, task, **kw: table[(net, task)])
+    m = cw.continual_world_metrics(tmp_path)
+    assert [r["hammer"] for r in m["success_after_phase"]] == [0.8, 0.3, 0.3]
+    (cycle,) = m["cycles"]  # cycle 1 is unfinished
+    assert cycle["forgetting"] == pytest.approx({"hammer": 0.5, "faucet_close": 0.0})
+    assert cycle["average_success"] == pytest.approx(0.6)
+    assert "average success 0.60, mean forgetting +0.25" in cw.metrics_table(m)
