@@ -280,3 +280,26 @@ def test_forgetting_is_success_after_the_own_phase_minus_at_the_cycle_end(monkey
     assert cycle["forgetting"] == pytest.approx({"hammer": 0.5, "faucet_close": 0.0})
     assert cycle["average_success"] == pytest.approx(0.6)
     assert "average success 0.60, mean forgetting +0.25" in cw.metrics_table(m)
+
+
+# ------------------------------------------------------------------------------------------ configs
+def test_robot_sawyer_brings_the_continual_world_agent_task_set_and_profiles():
+    from tests.test_config import _compose
+
+    tc = _compose("robot=sawyer")
+    assert tc.curriculum.behaviors == ["hammer", "faucet_close", "peg_unplug_side"]
+    assert (
+        tc.network.head == "log_std" and tc.network.leaky_relu_slope == 0.2 and tc.network.critic_like_actor
+    )
+    assert tc.profile.max_episode_steps == 200 and tc.plateau.pass_metric == "success"
+    paper = _compose("robot=sawyer", "profile=paper")
+    p = paper.profile
+    assert (p.num_envs, p.batch_size, p.updates_per_step / p.num_envs) == (8, 256, 0.2)
+    assert paper.plateau.max_steps == paper.plateau.min_steps == 1_000_000
+    assert _compose("robot=sawyer", "curriculum=cw_quadA").curriculum.behaviors == [
+        "faucet_close", "handle_press_side", "window_close", "peg_unplug_side",
+    ]  # fmt: skip
+    study = _compose("+experiment=sawyer_cw_study")
+    assert study.robot.name == "sawyer" and study.study.tau == 0.9
+    # the legged robots keep their own
+    assert _compose().network.head == "softplus" and _compose().plateau.pass_metric == "return"
