@@ -12,6 +12,8 @@ defaults:
   - plateau: default
   - logger: wandb
   - profile: demo
+  # none, or what a transfer (source=...) does to its source model: freeze_self, freeze_task, lesion_self, ...
+  - intervention: none
   # a robot's thresholds for a profile, e.g. robot_profile/hexapod_demo.yaml (after the profile, so they win)
   - optional robot_profile: ${robot}_${profile}
   - override hydra/job_logging: selfexp

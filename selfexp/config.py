@@ -293,6 +293,8 @@ class ProfileConfig:
     log_every: int = 5_000
     # fuse the environment's observation/reward maths with inductor (EnvConfig.compile)
     compile_env: bool = False
+    # env steps of one transfer (fixed: no plateau switching); the paper's 1e8-5e8 window ends at 5e8
+    transfer_steps: int = 12_288
     # keep every CPU busy while a phase's env is open (EnvConfig.keep_cores_awake: for machines whose idle CPUs
     # halt and wake up slow; it sped the env, not the demo's update-bound loop, on the 2-vCPU VM of docs/benchmarks.md)
     keep_cores_awake: bool = False
@@ -310,10 +312,87 @@ class ProfileConfig:
                 raise ValueError(f"profile.{name}={getattr(self, name)}: must be >= 1")
         if self.log_every < 1:
             raise ValueError(f"profile.log_every={self.log_every}: must be >= 1")
+        if self.transfer_steps < 1:
+            raise ValueError(f"profile.transfer_steps={self.transfer_steps}: must be >= 1")
         for name in ("warmup_steps", "reference_steps", "threads"):
             if getattr(self, name) < 0:
                 raise ValueError(f"profile.{name}={getattr(self, name)}: must be >= 0")
         _require_range("profile.updates_per_step", self.updates_per_step, low=0)
+
+
+INTERVENTIONS = ("none", "freeze_self", "freeze_task", "lesion_self", "lesion_task")
+TRANSFER_FAMILIES = ("freeze", "lesion")
+
+
+@dataclass
+class InterventionConfig:
+    """What a transfer does to its source checkpoint's actor, and how it selects the units (docs/interventions.md).
+
+    Selection is the analysis app's: the source run's reference states, dead units out, co-activation, the
+    |R| >= tau graph; self = its largest block, task = every other alive unit."""
+
+    # none (the source model as it is) | freeze_self | freeze_task | lesion_self | lesion_task
+    name: str = "none"
+    # co-activation threshold of the selection (the authors' 0.70)
+    tau: float = 0.7
+    # reference states T drawn from the source run's pooled reference episodes
+    num_states: int = 50_000
+    # seed of that draw
+    states_seed: int = 0
+    # a unit is dead when its activation std over the T states is <= min_std
+    min_std: float = 1e-5
+    # hidden layers to intervene on (indices); null = every hidden layer
+    layers: list[int] | None = None
+    # units per layer: min(|self|, |task|), capped at max_units when set (lesion: 40, the authors' n_pick)
+    max_units: int | None = None
+    # seed of the draw of units within a pool (without replacement)
+    pick_seed: int = 0
+
+    def __post_init__(self) -> None:
+        _require_choice("intervention.name", self.name, INTERVENTIONS)
+        _require_range("intervention.tau", self.tau, low=0, high=1, open_low=True)
+        _require_range("intervention.min_std", self.min_std, low=0)
+        if self.num_states < 1:
+            raise ValueError(f"intervention.num_states={self.num_states}: must be >= 1")
+        if self.max_units is not None and self.max_units < 1:
+            raise ValueError(f"intervention.max_units={self.max_units}: must be >= 1 or null")
+        if self.layers is not None and (not self.layers or min(self.layers) < 0):
+            raise ValueError(f"intervention.layers={self.layers}: give hidden layer indices >= 0, or null")
+
+    @property
+    def kind(self) -> str:
+        """none, freeze or lesion."""
+        return self.name.split("_")[0]
+
+    @property
+    def subnetwork(self) -> str | None:
+        """self or task (None for none)."""
+        return self.name.split("_")[1] if "_" in self.name else None
+
+    @property
+    def count_rule(self) -> str:
+        cap = f"{self.max_units}, " if self.max_units is not None else ""
+        return f"min({cap}|self|, |task|)"
+
+
+@dataclass
+class TransferConfig:
+    """Transfer runs: each phase trains one (source checkpoint, target behaviour) for a fixed budget."""
+
+    # the comparison family the run belongs to: freeze or lesion; null = the intervention's own (intervention=none,
+    # the unlesioned model, needs lesion or freeze)
+    family: str | None = None
+    # target behaviours; null = freeze: the source run's other behaviours, lesion: all of them
+    targets: list[str] | None = None
+    # source checkpoints from this cycle on (as numbered in the manifest, from 0); null = 30 % of the source
+    # run's cycles rounded up, at most its last cycle (the authors' c015 of 50; the demo's cycle 1 of 2)
+    min_source_cycle: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.family is not None:
+            _require_choice("transfer.family", self.family, TRANSFER_FAMILIES)
+        if self.min_source_cycle is not None and self.min_source_cycle < 0:
+            raise ValueError(f"transfer.min_source_cycle={self.min_source_cycle}: must be >= 0 or null")
 
 
 @dataclass
@@ -337,6 +416,11 @@ class TrainConfig:
     study: StudyConfig | None = None
     # how phase attempts get their seeds: `sequence` (SeedSequence spawn keys) or `authors` (seed + offsets)
     seeding: str = "sequence"
+    # a transfer job's source: a finished run directory (its checkpoints from transfer.min_source_cycle on) or one
+    # checkpoint folder; null = an ordinary training run
+    source: str | None = None
+    intervention: InterventionConfig = field(default_factory=InterventionConfig)
+    transfer: TransferConfig = field(default_factory=TransferConfig)
 
     def __post_init__(self) -> None:
         if not 0 <= self.seed < SEED_LIMIT:
@@ -358,6 +442,21 @@ class TrainConfig:
                     f"plateau.{group}: no behaviour named {', '.join(unknown)}; "
                     f"configured: {', '.join(sorted(self.behaviors))}"
                 )
+        if self.source is None and self.intervention.name != "none":
+            raise ValueError(
+                f"intervention={self.intervention.name}: an intervention needs a source (source=<finished run "
+                "directory or checkpoint folder>), e.g. +experiment=freeze source=runs/quadruped/..."
+            )
+        kind = self.intervention.kind
+        if self.source is not None and kind == "none" and self.transfer.family is None:
+            raise ValueError(
+                "intervention=none with a source: set transfer.family=lesion or freeze (the comparison the "
+                "unlesioned model belongs to)"
+            )
+        if kind != "none" and self.transfer.family not in (None, kind):
+            raise ValueError(
+                f"transfer.family={self.transfer.family}: intervention={self.intervention.name} is in family {kind}"
+            )
         missing = sorted(set(self.curriculum.behaviors) - set(self.behaviors))
         if missing:
             raise ValueError(
@@ -425,3 +524,28 @@ def register_configs() -> None:
     cs.store(group="plateau", name="plateau_schema", node=PlateauConfig)
     dashboard.register_config()
     cs.store(group="profile", name="profile_schema", node=ProfileConfig)
+    cs.store(group="intervention", name="intervention_schema", node=InterventionConfig)
+    register_resolvers()
+
+
+SOURCE_NAME_RESOLVER = "selfexp.source_name"
+
+
+def source_name(source: str, runs_root: str) -> str:
+    """A transfer's folder name for its source: the path below runs_root (`quadruped/walk_wiggle_bob/demo/seed_0`),
+    a checkpoint as `<run>/<checkpoint>`."""
+    from pathlib import Path
+
+    p, root = Path(source), Path(runs_root)
+    parts = [
+        x for x in (p.relative_to(root) if p.is_relative_to(root) else p).parts if x not in ("/", "..", ".")
+    ]
+    return "/".join(x for x in parts if x != "phases") or "source"
+
+
+def register_resolvers() -> None:
+    """`${selfexp.source_name:${source},${runs_root}}` for the transfer presets' run folders (idempotent)."""
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver(SOURCE_NAME_RESOLVER):
+        OmegaConf.register_new_resolver(SOURCE_NAME_RESOLVER, source_name)

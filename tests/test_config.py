@@ -103,7 +103,13 @@ def _compose_hydra(*overrides: str):
         return compose("train", overrides=list(overrides), return_hydra_config=True)
 
 
-@pytest.mark.parametrize("name", _options("experiment"))
+# the study presets (the transfer presets, freeze and lesion, have no study block)
+_STUDIES = [
+    n for n in _options("experiment") if "\nstudy:" in (CONF / "experiment" / f"{n}.yaml").read_text()
+]
+
+
+@pytest.mark.parametrize("name", _STUDIES)
 def test_every_study_preset_composes_and_sweeps_its_own_conditions_and_seeds(name):
     tc = _compose(f"+experiment={name}")
     study = tc.study

@@ -15,6 +15,9 @@ profile:
   reference_steps: 1000
   threads: 0
   log_every: 8192000
+  # one transfer (freeze / lesion, +experiment=freeze|lesion): the authors' 1e8-5e8 window ends at 5e8 (their
+  # freeze runs stopped at 5.5e8, their lesion runs at 7.5e8: profile.transfer_steps=750000000)
+  transfer_steps: 500000000
 plateau:
   # all in aggregated env steps (summed over the 8192 worlds)
   min_steps: 250000000

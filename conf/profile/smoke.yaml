@@ -13,6 +13,7 @@ profile:
   reference_steps: 40
   threads: 1
   log_every: 160
+  transfer_steps: 480
 plateau:
   min_steps: 480
   max_steps: 800

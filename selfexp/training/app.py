@@ -34,7 +34,9 @@ def train(cfg: DictConfig) -> dict:
     from selfexp import interrupt
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
+    from selfexp.training.interventions import InterventionError
     from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
+    from selfexp.training.transfer import TransferRunner, TransferSourceError
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     hc = HydraConfig.get()
@@ -47,11 +49,12 @@ def train(cfg: DictConfig) -> dict:
         # the first Ctrl-C stops at the end of the current collector batch, the second at once; once stopped,
         # the app only exits, and ignores further Ctrl-C
         with interrupt.stop_at_safe_points(then_exit=True):
-            return CurriculumRunner(tc, run_dir, group=group, echo=log.info).run()
+            runner = TransferRunner if tc.source is not None else CurriculumRunner
+            return runner(tc, run_dir, group=group, echo=log.info).run()
     except SystemExit:
         _discard_if_empty(run_dir)
         raise
-    except (RunDirError, RunConfigMismatch, CompilerMissing) as exc:
+    except (RunDirError, RunConfigMismatch, CompilerMissing, TransferSourceError, InterventionError) as exc:
         # problems the user can fix (a run directory of another run, no C++ compiler): one line, no traceback
         _discard_if_empty(run_dir)
         raise SystemExit(f"selfexp: {exc}") from None

@@ -1,0 +1,246 @@
+"""Transfer runs: each phase trains one (source checkpoint, target behaviour) for a fixed budget, from the
+source's weights with the intervention applied (docs/interventions.md).
+
+A transfer job is an ordinary run directory (one intervention condition, one seed); its phases do not carry
+weights to each other, and its env seeds depend on (seed, source checkpoint, target) only, so the two conditions
+of a matched pair differ only in the subnetwork."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from selfexp import rundir
+from selfexp.analysis.errors import AnalysisError
+from selfexp.config import TrainConfig
+from selfexp.io import load_tensors
+from selfexp.training.interventions import (
+    FreezeUnits,
+    InterventionError,
+    LesionUnits,
+    Selection,
+    check_layers,
+    layer_pools,
+    reference_states,
+    select_units,
+)
+from selfexp.training.phase import NO_HOOKS, PhaseHooks
+from selfexp.training.runner import CurriculumRunner, PlannedPhase, _spawned_seed
+
+# spawn-key word of transfer seeds (the curriculum runner's phase and baseline seeds use 0 and 1)
+_TRANSFER_KEY = 2
+INTERVENTION_FILE = "intervention.json"
+
+
+class TransferSourceError(ValueError):
+    """A source that cannot be transferred from (not a finished run, another robot, no such behaviour)."""
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """One planned transfer: a source checkpoint and a target behaviour."""
+
+    source: rundir.Checkpoint
+    target: str
+    target_position: int  # the target's place among the source run's behaviours (part of the env seed)
+
+    @property
+    def source_rel(self) -> str:
+        return str(self.source.path.relative_to(self.source.run))
+
+
+def _source(cfg: TrainConfig) -> tuple[Path, dict, list[rundir.Checkpoint]]:
+    """(source run, its manifest, the source checkpoints) of `source=`, refused in one line where unusable."""
+    p = Path(str(cfg.source)).expanduser()
+    ckpt_dir = None
+    if not rundir.is_run_dir(p) and (p / rundir.ACTOR_FILE).is_file() and rundir.is_run_dir(p.parent.parent):
+        p, ckpt_dir = p.parent.parent, p
+    if not rundir.is_run_dir(p):
+        raise TransferSourceError(
+            f"source={cfg.source}: not a run directory (no {rundir.MANIFEST}) nor a checkpoint folder of one"
+        )
+    m = rundir.read_manifest(p)
+    if m.get("transfer"):
+        raise TransferSourceError(
+            f"source={cfg.source}: is a transfer run; give the training run it came from"
+        )
+    if ckpt_dir is not None:
+        found = [c for c in rundir.checkpoints(p, status=None) if c.path == ckpt_dir]
+        if not found:
+            raise TransferSourceError(
+                f"source={cfg.source}: not a checkpoint listed in {p / rundir.MANIFEST}"
+            )
+        return p, m, found
+    if m["status"] != "finished":
+        raise TransferSourceError(
+            f"source={cfg.source}: not a finished run (status {m['status']!r}, {len(m['phases'])} of "
+            f"{m['curriculum']['cycles'] * len(m['curriculum']['behaviors'])} phases); finish it (rerun its training "
+            "command) or give one checkpoint folder"
+        )
+    cycles = int(m["curriculum"]["cycles"])
+    first = cfg.transfer.min_source_cycle
+    if first is None:  # the paper's cycles 15..50 of 50; the demo's last cycle of 2
+        first = min(math.ceil(0.3 * cycles), cycles - 1)
+    ckpts = [c for c in rundir.checkpoints(p) if c.cycle >= first]
+    if not ckpts:
+        raise TransferSourceError(
+            f"source={cfg.source}: no successful checkpoint from cycle {first} on (transfer.min_source_cycle; "
+            f"the run has cycles 0..{cycles - 1})"
+        )
+    return p, m, ckpts
+
+
+class TransferRunner(CurriculumRunner):
+    """Trains every (source checkpoint, target) transfer of one intervention condition and seed into `run_dir`."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, *, group: str | None = None, echo=print):
+        self.source_run, self.source_manifest, ckpts = _source(cfg)
+        src_robot = self.source_manifest["robot"]["name"]
+        if src_robot != cfg.robot.name:
+            raise TransferSourceError(
+                f"source={cfg.source}: trained robot {src_robot!r}; add robot={src_robot} to the command"
+            )
+        behaviors = list(dict.fromkeys(self.source_manifest["curriculum"]["behaviors"]))
+        iv, family = cfg.intervention, cfg.transfer.family or cfg.intervention.kind
+        self.family = family
+        transfers = []
+        for ck in ckpts:
+            targets = cfg.transfer.targets
+            if targets is None:
+                targets = [b for b in behaviors if b != ck.behavior] if family == "freeze" else behaviors
+            for t in targets:
+                if t not in cfg.behaviors:
+                    raise TransferSourceError(
+                        f"transfer.targets: robot {cfg.robot.name} has no behaviour {t!r} "
+                        f"(configured: {', '.join(sorted(cfg.behaviors))})"
+                    )
+                position = (
+                    behaviors.index(t) if t in behaviors else len(behaviors) + sorted(cfg.behaviors).index(t)
+                )
+                transfers.append(Transfer(ck, t, position))
+        if not transfers:
+            raise TransferSourceError(
+                f"source={cfg.source}: nothing to transfer to (the run trained only {behaviors}; set transfer.targets)"
+            )
+        self.transfers = transfers
+        super().__init__(cfg, run_dir, group=group, echo=echo)
+        rundir.check_compatible(
+            self.source_manifest, robot=cfg.robot.name, network=self.spec, source=f"source={cfg.source}"
+        )
+        self.selections: dict[str, Selection] = {}
+        if iv.kind != "none":
+            if self.spec.layernorm_tanh_first:
+                raise InterventionError(
+                    f"intervention={iv.name}: the network's LayerNorm first layer mixes every unit, so freezing "
+                    "or lesioning a unit's weights does not fix its activation; use a plain MLP (network=mlp)"
+                )
+            self._select(ckpts)
+
+    def _select(self, ckpts: list[rundir.Checkpoint]) -> None:
+        """Every source checkpoint's selection, before anything is written (an empty pool refuses the job)."""
+        iv = self.cfg.intervention
+        layers = check_layers(iv, self.spec.depth)
+        try:
+            states = reference_states(self.source_run, iv, self.spec.obs_dim)
+            for ck in ckpts:
+                pools = layer_pools(ck, self.source_manifest, states, iv, layers)
+                self.selections[ck.name] = select_units(pools, iv, ck.index, str(ck.path))
+        except AnalysisError as exc:
+            raise InterventionError(str(exc)) from None
+
+    # ------------------------------------------------------------------- the run's phases are the transfers
+    @property
+    def total_phases(self) -> int:
+        return len(self.transfers)
+
+    @property
+    def max_retries(self) -> int:
+        return 0  # a fixed budget is measured once (the authors' phase_retry_max 0)
+
+    def plan(self, index: int) -> PlannedPhase:
+        t = self.transfers[index]
+        return PlannedPhase(index, t.source.cycle, t.target_position, t.target)
+
+    def attempt_seed(self, phase: PlannedPhase, attempt: int) -> int:
+        t = self.transfers[phase.index]
+        return _spawned_seed(self.cfg.seed, _TRANSFER_KEY, t.source.index, t.target_position, attempt)
+
+    def phase_inputs(self, manifest: dict, phase: PlannedPhase) -> tuple[dict | None, dict | None]:
+        path = self.transfers[phase.index].source.path
+        actor = load_tensors(path / rundir.ACTOR_FILE)
+        critic = None
+        if self.cfg.sac.carry == "actor_critic" and (path / rundir.CRITIC_FILE).is_file():
+            critic = load_tensors(path / rundir.CRITIC_FILE)
+        return actor, critic
+
+    def phase_hooks(self, phase: PlannedPhase) -> PhaseHooks:
+        t = self.transfers[phase.index]
+        kind = self.cfg.intervention.kind
+        if kind == "none":
+            return NO_HOOKS
+        selected = self.selections[t.source.name].selected
+        if kind == "freeze":
+            return FreezeUnits(selected)
+        return LesionUnits(
+            selected, _spawned_seed(self.cfg.intervention.pick_seed, _TRANSFER_KEY, t.source.index)
+        )
+
+    def phase_budget(self, phase: PlannedPhase) -> int:
+        return self.cfg.profile.transfer_steps
+
+    def phase_record(self, phase: PlannedPhase) -> tuple[dict, dict]:
+        t, iv = self.transfers[phase.index], self.cfg.intervention
+        meta = {
+            "source_checkpoint": t.source_rel,
+            "source_cycle": t.source.cycle,
+            "source_behavior": t.source.behavior,
+            "target": t.target,
+            "intervention": iv.name,
+        }
+        record = {
+            "intervention": iv.name,
+            "family": self.family,
+            "source_run": str(self.source_run),
+            "source_checkpoint": t.source_rel,
+            "tau": iv.tau,
+            "num_states": iv.num_states,
+            "states_seed": iv.states_seed,
+            "min_std": iv.min_std,
+            "pick_seed": iv.pick_seed,
+            "layers": check_layers(iv, self.spec.depth) if iv.kind != "none" else [],
+            "count_rule": iv.count_rule if iv.kind != "none" else None,
+            **(
+                self.selections[t.source.name].record()
+                if iv.kind != "none"
+                else {"pools": {}, "selected": {}}
+            ),
+        }
+        return meta, {INTERVENTION_FILE: record}
+
+    def accept(self, manifest: dict, checkpoint: str) -> None:
+        """Transfers never carry weights to the next one: each starts from its own source checkpoint."""
+
+    # ------------------------------------------------------------------- manifest
+    def _curriculum_info(self) -> dict:
+        return {
+            "name": "transfer",
+            "behaviors": [t.target for t in self.transfers],
+            "cycles": 1,
+            "control": False,
+            "carry": self.cfg.sac.carry,
+        }
+
+    def _manifest_extra(self) -> dict:
+        return {
+            "transfer": {
+                "intervention": self.cfg.intervention.name,
+                "family": self.family,
+                "seed": self.cfg.seed,
+                "source_run": str(self.source_run),
+                "budget_env_steps": self.cfg.profile.transfer_steps,
+                "transfers": [
+                    {"source_checkpoint": t.source_rel, "target": t.target} for t in self.transfers
+                ],
+            }
+        }
