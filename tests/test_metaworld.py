@@ -120,7 +120,7 @@ def test_continual_world_network_layers_and_activations():
         assert lay.norm is None and lay.act.negative_slope == 0.2
     assert net.head_mu.out_features == 4 and net.head_log_std.out_features == 4
     assert all(
-        float(m.bias.abs().max()) == 0 for m in net.modules() if isinstance(m, nn.Linear)
+        float(m.bias.detach().abs().max()) == 0 for m in net.modules() if isinstance(m, nn.Linear)
     )  # Keras' init
     obs = torch.randn(32, 39)
     acts = net.hidden_activations(obs)
@@ -175,16 +175,10 @@ def test_the_legged_networks_are_unchanged():
 
 
 def test_continual_world_critics_share_the_actor_trunk():
-    from omegaconf import OmegaConf
-
-    from selfexp.config import NetworkConfig
     from selfexp.training.sac import make_qvalue
+    from tests.test_config import _compose
 
-    cfg = OmegaConf.to_object(
-        OmegaConf.merge(
-            OmegaConf.structured(NetworkConfig), OmegaConf.load("conf/network/continual_world.yaml")
-        )
-    )
+    cfg = _compose("network=continual_world").network
     q = make_qvalue(cfg, 39, 4, torch.device("cpu")).module
     assert isinstance(q, QNet) and q.hidden_0.linear.in_features == 43
     assert q.hidden_0.norm.eps == 1e-3 and q.hidden_1.act.negative_slope == 0.2
