@@ -293,8 +293,10 @@ class ProfileConfig:
     log_every: int = 5_000
     # fuse the environment's observation/reward maths with inductor (EnvConfig.compile)
     compile_env: bool = False
-    # env steps of one transfer (fixed: no plateau switching); the paper's 1e8-5e8 window ends at 5e8
-    transfer_steps: int = 12_288
+    # env steps of one transfer (+experiment=freeze|lesion; fixed, no plateau switching). The demo's 24,576 =
+    # 6,144 warm-up + 3 rounds of 32 worlds x 250-step episodes: both families, 2 seeds, ~18 min on 2 cores
+    # (docs/interventions.md); the paper profile's 5e8 ends the authors' 1e8-5e8 window
+    transfer_steps: int = 24_576
     # keep every CPU busy while a phase's env is open (EnvConfig.keep_cores_awake: for machines whose idle CPUs
     # halt and wake up slow; it sped the env, not the demo's update-bound loop, on the 2-vCPU VM of docs/benchmarks.md)
     keep_cores_awake: bool = False
