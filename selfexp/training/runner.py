@@ -13,7 +13,7 @@ import numpy as np
 import torch
 import yaml
 
-from selfexp import continual_world, dashboard, interrupt, rundir
+from selfexp import continual_world, cores, dashboard, interrupt, rundir
 from selfexp.config import TrainConfig
 from selfexp.envs import BatchedMujocoEnv, deterministic_rollout
 from selfexp.io import load_tensors
@@ -146,6 +146,7 @@ class CurriculumRunner:
         self.echo = echo
         self.device = torch.device(cfg.device)
         self.logger = None
+        self._learner_threads_said: int | None = None
         probe = self._make_env(cfg.curriculum.behaviors[0], num_envs=1, seed=0)
         self.robot = probe.robot
         self.action_spec_1 = probe.action_spec
@@ -297,13 +298,7 @@ class CurriculumRunner:
             )
         if backend is not None:
             self.echo(f"selfexp: SAC loss compiled with {backend} at the first update (once per process)")
-        threads = self.cfg.profile.threads
-        if threads > 0:
-            torch.set_num_threads(threads)
-        # the envs made below step their worlds on at most as many threads (EnvConfig.nthread=0), fewer where a
-        # thread would have too little physics to pay for itself; each phase's env says how many it took
-        n = torch.get_num_threads()
-        self.echo(f"selfexp: {threads_text(n)} for the learner")
+        self._pick_threads()
         c = self.cfg
         self.logger = dashboard.make_logger(
             c.logger,
@@ -317,6 +312,7 @@ class CurriculumRunner:
             self._random_returns(manifest)
             while manifest["next_phase"] < self.total_phases:
                 interrupt.check()
+                self._pick_threads()
                 self._run_phase(manifest)
             manifest["status"] = "finished"
             rundir.write_manifest(self.run_dir, manifest)
@@ -342,6 +338,17 @@ class CurriculumRunner:
                 [r["phase"], r["behavior"], *(r[t] for t in tasks)] for r in metrics["success_after_phase"]
             ]
             dashboard.log_table(self.logger, "continual_world_success", ["phase", "trained", *tasks], rows)
+
+    def _pick_threads(self) -> None:
+        """Size the learner's thread pool for the coming phase: profile.threads, a launcher's OMP_NUM_THREADS, or
+        the cores this job may use that other processes leave free (selfexp.cores), measured again each phase."""
+        n = cores.learner_threads(self.cfg.profile.threads)
+        if n != torch.get_num_threads() or self._learner_threads_said is None:
+            torch.set_num_threads(n)
+            # each phase's env steps its worlds on at most as many threads (EnvConfig.nthread=0), fewer where a
+            # thread would have too little physics to pay for itself, and says how many it took
+            self.echo(f"selfexp: {threads_text(n)} for the learner")
+            self._learner_threads_said = n
 
     def _random_returns(self, manifest: dict) -> None:
         """A uniform random policy's mean episode return per behaviour, measured once per run."""
