@@ -64,23 +64,14 @@ def test_cores_busy_in_other_processes_are_not_counted_free():
     assert free is not None and free < 0.5 * n
 
 
+def _wait_policy_in_a_fresh_process(env: dict) -> str:
+    code = "import selfexp.config, os; print(os.environ['OMP_WAIT_POLICY'])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    return out.stdout.strip()
+
+
 def test_the_apps_make_openmp_threads_sleep_rather_than_spin():
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    out = subprocess.run(
-        [sys.executable, "-c", "import selfexp.config, os; print(os.environ['OMP_WAIT_POLICY'])"],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=True,
-    )
-    assert out.stdout.strip() == "PASSIVE"
+    assert _wait_policy_in_a_fresh_process(env) == "PASSIVE"
     # a user's own choice stands
-    env["OMP_WAIT_POLICY"] = "ACTIVE"
-    out = subprocess.run(
-        [sys.executable, "-c", "import selfexp.config, os; print(os.environ['OMP_WAIT_POLICY'])"],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=True,
-    )
-    assert out.stdout.strip() == "ACTIVE"
+    assert _wait_policy_in_a_fresh_process({**env, "OMP_WAIT_POLICY": "ACTIVE"}) == "ACTIVE"
