@@ -39,3 +39,8 @@ hydra:
     config:
       override_dirname:
         exclude_keys: [robot, curriculum, profile, logger, hydra/launcher, runs_root]
+
+# watching a long run (selfexp/monitor.py): each new checkpoint analysed against the previous one in a
+# low-priority worker, into <run>/monitor.jsonl and the dashboard; true | false | null (= on unless logger=none)
+monitor:
+  self: null

@@ -398,6 +398,35 @@ class TransferConfig:
 
 
 @dataclass
+class MonitorConfig:
+    """Watching a long run: each new checkpoint analysed against the previous accepted one (selfexp.monitor)."""
+
+    # true | false; null = on when the run logs to a dashboard (logger not none), off for quick untracked runs
+    self: bool | None = None
+    # |R| >= tau links two units; null = the study's tau in a study, else the analysis app's default
+    tau: float | None = None
+    # shared reference states T sampled from the pair's two reference episodes; null = the analysis app's default
+    num_states: int | None = None
+    # seed of the state sampling
+    seed: int = 0
+    # which checkpoint of the pair defines self/task for Δ: target (paper §S6) or source (the authors' notebooks)
+    subnetwork_side: str = "target"
+    # hidden layer indices; null = every hidden layer
+    layers: list[int] | None = None
+
+    def __post_init__(self) -> None:
+        if self.tau is not None:
+            _require_range("monitor.tau", self.tau, low=0, high=1, open_low=True)
+        if self.num_states is not None and self.num_states < 2:
+            raise ValueError(f"monitor.num_states={self.num_states}: must be >= 2 (or null)")
+        _require_choice("monitor.subnetwork_side", self.subnetwork_side, ("target", "source"))
+        if self.layers is not None and (not self.layers or min(self.layers) < 0):
+            raise ValueError(
+                f"monitor.layers={self.layers}: must be a non-empty list of indices >= 0 (or null)"
+            )
+
+
+@dataclass
 class TrainConfig:
     """The whole training job."""
 
@@ -423,6 +452,7 @@ class TrainConfig:
     source: str | None = None
     intervention: InterventionConfig = field(default_factory=InterventionConfig)
     transfer: TransferConfig = field(default_factory=TransferConfig)
+    monitor: MonitorConfig = field(default_factory=MonitorConfig)
 
     def __post_init__(self) -> None:
         if not 0 <= self.seed < SEED_LIMIT:

@@ -17,6 +17,7 @@ from selfexp import continual_world, cores, dashboard, interrupt, rundir
 from selfexp.config import TrainConfig
 from selfexp.envs import BatchedMujocoEnv, deterministic_rollout
 from selfexp.io import load_tensors
+from selfexp.monitor import SelfMonitor
 from selfexp.policy import PolicyNet
 from selfexp.runlock import RunLock
 from selfexp.training.compile import resolve_backend
@@ -78,6 +79,7 @@ RESUMABLE_KEYS = (
     "sac.compile",
     "sac.compile_backend",
     "sac.vmap_qnets",
+    "monitor",
 )
 # what a run whose saved config predates a key did, where that is not the key's default (runs made before
 # `seeding` existed used the authors' rule); any other key a run predates had its default's behaviour
@@ -308,12 +310,16 @@ class CurriculumRunner:
             tags=(c.robot.name, c.curriculum.name, f"seed={c.seed}", f"profile={c.profile.name}"),
             config=dataclasses.asdict(c),
         )
+        # monitor.self: each finished phase's checkpoint analysed against the previous one, in a background worker
+        watch = SelfMonitor(self.cfg, self.run_dir, logger=self.logger, echo=self.echo)
         try:
             self._random_returns(manifest)
             while manifest["next_phase"] < self.total_phases:
                 interrupt.check()
                 self._pick_threads()
                 self._run_phase(manifest)
+                watch.after_phase(manifest)
+            watch.close()
             manifest["status"] = "finished"
             rundir.write_manifest(self.run_dir, manifest)
             self.echo(summary_table(manifest))
@@ -324,6 +330,7 @@ class CurriculumRunner:
             if self.cfg.robot.name == "sawyer":
                 self._continual_world_metrics()
         finally:
+            watch.close(wait=False)  # after an error or Ctrl-C: the queued analyses are dropped
             dashboard.finish(self.logger)
             self.logger = None
         return manifest

@@ -1,0 +1,148 @@
+"""monitor.self: each finished phase's checkpoint analysed against the previous one, off the training thread."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+from conftest import ROOT, run_app
+from hydra import compose, initialize_config_dir
+
+from selfexp import monitor
+from selfexp.config import register_configs
+from selfexp.study import register_resolvers
+from selfexp.training.app import to_train_config
+
+register_configs()
+register_resolvers()
+# two phases (walk -> wiggle), so the analysis app's run holds exactly the pair the monitor analysed
+PAIR_RUN = ("profile=smoke", "logger=none", "profile.cycles=1", "curriculum.behaviors=[walk,wiggle]")
+RUN_REL = "quadruped/walk_wiggle_bob/smoke/seed_0"
+
+
+@pytest.fixture(scope="module")
+def monitored_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("monitor")
+    proc = run_app("launch/train.py", *PAIR_RUN, "monitor.self=true", f"runs_root={root}", cwd=root)
+    return root, root / RUN_REL, proc
+
+
+def _app_rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.slow
+def test_monitor_numbers_equal_the_analysis_apps_for_the_pair(monitored_run, tmp_path):
+    root, run, proc = monitored_run
+    records = monitor.read_records(run)
+    assert [(r["source_behavior"], r["target_behavior"]) for r in records] == [("walk", "wiggle")]
+    rec = records[0]
+    assert "selfexp: monitor: walk (phase 0) -> wiggle (phase 1)" in proc.stdout + proc.stderr
+    out = tmp_path / "analysis"
+    # one thread, as the monitor's worker: float32 sums are split per thread, so thread counts differ in the last bits
+    run_app(
+        "analysis/run.py",
+        f"runs=[{run}]",
+        f"runs_root={root}",
+        f"tau={rec['tau']}",
+        f"num_states={rec['num_states']}",
+        f"seed={rec['seed']}",
+        "logger=none",
+        "progress=false",
+        "bootstrap_resamples=0",
+        f"hydra.run.dir={out}",
+        cwd=root,
+        OMP_NUM_THREADS="1",
+    )
+    target_rows = [r for r in _app_rows(out / "checkpoints.csv") if r["checkpoint"] == rec["target"]]
+    trans_rows = [r for r in _app_rows(out / "transitions.csv") if r["target"] == rec["target"]]
+    assert {r["layer"] for r in target_rows} == {"hidden_0", "hidden_1"}
+    assert {r["layer"] for r in trans_rows} == {"hidden_0", "hidden_1", "all"} == set(rec["layers"])
+    for r in target_rows:
+        mine = rec["layers"][r["layer"]]
+        for key in ("alive", "blocks", "self_size", "task_size"):
+            assert mine[key] == int(r[key]), (r["layer"], key)
+        for key in ("self_persistence", "task_persistence"):
+            assert mine[key] == float(r[key]), (r["layer"], key)
+    for r in trans_rows:
+        mine = rec["layers"][r["layer"]]
+        assert (mine["self_size"], mine["task_size"]) == (int(r["self_size"]), int(r["task_size"]))
+        for key in ("change_self", "change_task", "delta"):
+            assert mine[key] == float(r[key]), (r["layer"], key)
+    assert rec["counted"] is True
+
+
+@pytest.mark.slow
+def test_a_failing_analysis_is_one_line_and_training_finishes(tmp_path):
+    # the network has 2 hidden layers: the worker's analysis fails on layer 5 and the run trains on
+    proc = run_app(
+        "launch/train.py",
+        *PAIR_RUN,
+        "monitor.self=true",
+        "monitor.layers=[5]",
+        f"runs_root={tmp_path}",
+        cwd=tmp_path,
+    )
+    out = proc.stdout + proc.stderr
+    failed = [line for line in out.splitlines() if "monitor:" in line and "not analysed" in line]
+    assert len(failed) == 1 and "layers=[5]" in failed[0] and "training goes on" in failed[0]
+    assert "Traceback" not in out
+    manifest = json.loads((tmp_path / RUN_REL / "manifest.json").read_text())
+    assert manifest["status"] == "finished" and len(manifest["phases"]) == 2
+    assert monitor.read_records(tmp_path / RUN_REL) == []
+
+
+@pytest.mark.slow
+def test_a_resumed_run_analyses_the_pairs_a_killed_run_left(monitored_run, tmp_path):
+    import shutil
+
+    _, run, _ = monitored_run
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    (copy / monitor.MONITOR_FILE).unlink()
+    cfg = _compose("monitor.self=true")
+    lines: list[str] = []
+    watch = monitor.SelfMonitor(cfg, copy, echo=lines.append)
+    watch.after_phase(json.loads((copy / "manifest.json").read_text()))
+    watch.close()
+    assert [(r["source"], r["target"]) for r in monitor.read_records(copy)] == [
+        (r["source"], r["target"]) for r in monitor.read_records(run)
+    ]
+    assert monitor.read_records(copy)[0]["layers"] == monitor.read_records(run)[0]["layers"]
+    assert sum("monitor: walk (phase 0) -> wiggle (phase 1)" in line for line in lines) == 1
+
+
+def _compose(*overrides: str):
+    with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
+        return to_train_config(compose("train", overrides=list(overrides)))
+
+
+@pytest.mark.parametrize(
+    ("overrides", "on"),
+    [((), True), (("logger=none",), False), (("logger=none", "monitor.self=true"), True),
+     (("monitor.self=false",), False), (("source=runs/x", "transfer.family=lesion"), False)],
+)  # fmt: skip
+def test_monitor_self_default_follows_the_dashboard(overrides, on):
+    assert monitor.enabled(_compose(*overrides)) is on
+
+
+@pytest.mark.parametrize(
+    "override",
+    ["monitor.tau=1.5", "monitor.num_states=1", "monitor.subnetwork_side=both", "monitor.layers=[]"],
+)
+def test_bad_monitor_settings_are_one_line_naming_the_key(override):
+    with pytest.raises(SystemExit) as err:
+        _compose(override)
+    msg = str(err.value)
+    assert msg.startswith("selfexp: invalid config:") and override.split("=")[0] in msg and "\n" not in msg
+
+
+def test_monitor_settings_default_to_the_analysis_apps_and_the_studys_tau():
+    from selfexp.analysis.config import AnalysisConfig
+
+    plain = monitor.settings_for(_compose())
+    assert (plain.tau, plain.num_states) == (AnalysisConfig().tau, AnalysisConfig().num_states)
+    study = _compose("+experiment=hexapod_study")
+    assert monitor.settings_for(study).tau == study.study.tau
