@@ -14,6 +14,7 @@ import logging
 import math
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -137,6 +138,10 @@ def _worker_init() -> None:
     """Lower the worker's priority and keep it to one thread, so the training loop keeps its cores."""
     import torch
 
+    # Ctrl-C in a terminal and a cluster's preemption signal go to the whole process group: the training
+    # process handles them, and the worker finishes or is dropped with it
+    for sig in (signal.SIGINT, signal.SIGUSR1, signal.SIGUSR2):
+        signal.signal(sig, signal.SIG_IGN)
     try:
         os.nice(WORKER_NICE)
     except OSError:

@@ -1,5 +1,6 @@
 # a sweep as Slurm jobs (pip install -e ".[launchers]"): hydra/launcher=slurm hydra.launcher.partition=gpu
-# a job that hits its time limit is requeued and resumes from its last complete phase
+# signal_delay_s before a preemption or the time limit Slurm sends USR2 (submitit's signal); submitit requeues the
+# same job (same overrides, so the same run directory), which resumes from its last finished phase (docs/cluster.md)
 defaults:
   - submitit_slurm
   - _self_
@@ -9,7 +10,7 @@ gpus_per_node: 1
 tasks_per_node: 1
 mem_gb: 64
 nodes: 1
-# requeue after a timeout (the run directory makes the restart resume)
+# requeues after reaching the time limit (preemptions are requeued without counting)
 max_num_timeout: 5
 signal_delay_s: 120
 submitit_folder: ${hydra.sweep.dir}/.submitit/%j
