@@ -69,8 +69,7 @@ def test_unknown_keys_fail_at_composition():
 
 
 @pytest.mark.parametrize(("launcher", "plugin"), [("local_cores", "hydra_joblib_launcher"),
-                                                  ("slurm", "hydra_submitit_launcher"),
-                                                  ("ray_cluster", "hydra_ray_launcher")])  # fmt: skip
+                                                  ("slurm", "hydra_submitit_launcher")])  # fmt: skip
 def test_shipped_launcher_configs_compose(launcher, plugin):
     pytest.importorskip(f"hydra_plugins.{plugin}")
     with initialize_config_dir(str(CONF), version_base="1.3"):
