@@ -12,6 +12,11 @@ from robot_assets.hexapod import constants as C
 
 def build() -> mjcf.RootElement:
     root = new_model(C.NAME, armature=0.1, damping=0.5, density=5.0, max_torque=C.MAX_TORQUE)
+    # written out so every engine reads the same contacts: MuJoCo >= 3.5 sums the two geoms' margins where 3.3 took
+    # the larger, and pyramidal (MuJoCo's default) is the cone the CPU physics has always used; GPU engines pick
+    # another tangent frame for capsule-plane contacts, so only robot.cone=elliptic agrees across engines
+    root.option.cone = "pyramidal"
+    root.find("geom", "floor").margin = 0.0
     root.default.geom.rgba = (0.2, 0.5, 0.8, 1.0)
     torso = root.worldbody.add("body", name=C.TORSO_BODY, pos=(0, 0, C.NOMINAL_TORSO_HEIGHT + 0.02))
     torso.add("freejoint", name=C.ROOT_JOINT)

@@ -1,6 +1,6 @@
 <mujoco model="hexapod">
   <compiler autolimits="true" angle="radian"/>
-  <option timestep="0.0083333333" integrator="implicitfast"/>
+  <option timestep="0.0083333333" integrator="implicitfast" cone="pyramidal"/>
   <default>
     <default class="/">
       <joint armature="0.1" damping="0.5"/>
@@ -14,7 +14,7 @@
   </asset>
   <worldbody>
     <light name="sun" class="/" directional="true" pos="0 0 5" dir="0 0 -1"/>
-    <geom name="floor" class="/" type="plane" contype="1" conaffinity="1" size="0 0 0.05" material="grid"/>
+    <geom name="floor" class="/" type="plane" contype="1" conaffinity="1" size="0 0 0.05" material="grid" margin="0"/>
     <body name="torso" pos="0 0 0.26">
       <freejoint name="root"/>
       <camera name="track" class="/" mode="trackcom" pos="0 -2.5 1" xyaxes="1 0 0 0 0.3 1"/>

@@ -3,7 +3,12 @@
      and its 60 Hz control (1/120 s physics step, 2 substeps set by the environment). -->
 <mujoco model="quadruped">
   <compiler angle="degree" inertiafromgeom="true" autolimits="true"/>
-  <option timestep="0.008333333333333333" integrator="implicitfast"/>
+  <!-- cone and floor margin written out so every engine reads the same contacts: pyramidal is MuJoCo's default
+       and what the CPU physics has always used (GPU engines pick another tangent frame for capsule-plane contacts,
+       so with pyramidal they drift from MuJoCo C; robot.cone=elliptic agrees across engines). MuJoCo >= 3.5 sums
+       the margins of two geoms where 3.3 took the larger: with the floor at 0 and the robot's geoms at 0.01 both
+       give 0.01, the margin the model has always had. -->
+  <option timestep="0.008333333333333333" integrator="implicitfast" cone="pyramidal"/>
   <default>
     <joint armature="0.1" damping="0.5" limited="true"/>
     <geom contype="1" conaffinity="0" condim="3" density="5.0" friction="1 0.5 0.5" margin="0.01" rgba="0.97 0.38 0.06 1"/>
@@ -15,7 +20,7 @@
   </asset>
   <worldbody>
     <light name="sun" pos="0 0 5" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1" friction="1 0.5 0.5"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1" friction="1 0.5 0.5" margin="0"/>
     <body name="torso" pos="0 0 0.55">
       <freejoint name="root"/>
       <camera name="track" mode="trackcom" pos="0 -3 1" xyaxes="1 0 0 0 0.3 1"/>
