@@ -17,7 +17,7 @@ from selfexp import dashboard
 from selfexp.dashboard import LoggerConfig
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
 from selfexp.policy import ACTIVATIONS, HEADS, INITS
-from selfexp.robots import TRAINABLE_ROBOTS
+from selfexp.robots import CONES, TRAINABLE_ROBOTS
 from selfexp.study import StudyConfig
 
 CARRY_MODES = ("actor", "actor_critic")
@@ -97,9 +97,14 @@ class RobotConfig:
     terminate_on_fall: bool = False
     # reset noise on joint angles (rad, uniform) and velocities (Gaussian std)
     reset_noise_scale: float = 0.1
+    # friction cone: null = the model file's (pyramidal, the physics every run so far trained in); elliptic makes
+    # MuJoCo C and the GPU engines agree (they pick other contact tangent frames; docs/cluster.md)
+    cone: str | None = None
 
     def __post_init__(self) -> None:
         _require_choice("robot.name", self.name, TRAINABLE_ROBOTS)
+        if self.cone is not None:
+            _require_choice("robot.cone", self.cone, tuple(CONES))
         _require_range("robot.reset_noise_scale", self.reset_noise_scale, low=0)
 
 

@@ -53,8 +53,14 @@ class RobotModel:
         return observation_layout(self.num_joints)
 
 
-def compile_model(robot: str, xml_path: str | Path | None = None) -> RobotModel:
-    """Compile a robot's MJCF (or `xml_path`) and check its actuators against the constants module."""
+# robot.cone: the friction cone of the model file (null), or one set at load. GPU engines pick another tangent frame
+# for capsule-plane contacts than MuJoCo C, so with pyramidal cones they drift apart; elliptic ones agree
+CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
+
+def compile_model(robot: str, xml_path: str | Path | None = None, cone: str | None = None) -> RobotModel:
+    """Compile a robot's MJCF (or `xml_path`), set its friction cone when given, and check its actuators against
+    the constants module."""
     if robot not in robot_assets.ROBOTS:
         raise RobotModelError(f"unknown robot {robot!r}; choose one of {', '.join(robot_assets.ROBOTS)}")
     C = robot_assets.constants(robot)
@@ -64,6 +70,8 @@ def compile_model(robot: str, xml_path: str | Path | None = None) -> RobotModel:
     except Exception as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RobotModelError(f"robot {robot!r}: model file {path} failed to compile: {msg}") from None
+    if cone is not None:
+        model.opt.cone = CONES[cone]
     actuators = tuple(model.actuator(i).name for i in range(model.nu))
     if actuators != tuple(C.ACTUATOR_NAMES):
         raise RobotModelError(
@@ -97,9 +105,9 @@ def compile_model(robot: str, xml_path: str | Path | None = None) -> RobotModel:
 
 
 @cache
-def robot_model(robot: str) -> RobotModel:
+def robot_model(robot: str, cone: str | None = None) -> RobotModel:
     """Cached `compile_model` for the bundled model files."""
-    return compile_model(robot)
+    return compile_model(robot, cone=cone)
 
 
 def observation_layout(num_joints: int) -> list[dict]:

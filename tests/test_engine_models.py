@@ -68,3 +68,37 @@ def test_every_floor_contact_margin_is_the_same_under_max_and_sum(robot):
     for c in on_floor:
         m1, m2 = model.geom_margin[c.geom1], model.geom_margin[c.geom2]
         assert c.includemargin == max(m1, m2) == m1 + m2
+
+
+@pytest.mark.parametrize("robot", LEGGED)
+def test_robot_cone_elliptic_is_the_model_file_with_an_elliptic_cone(robot):
+    from selfexp.robots import compile_model, robot_model
+
+    patched = compile_model(robot, cone="elliptic").model
+    from_file = mujoco.MjModel.from_xml_string(_xml(robot).replace('cone="pyramidal"', 'cone="elliptic"'))
+    assert patched.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    np.testing.assert_array_equal(_trajectory(patched, 0)[0], _trajectory(from_file, 0)[0])
+    # the default stays the file's pyramidal cone, and the cached default model is not the patched one
+    assert robot_model(robot).model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+
+
+def test_robot_cone_reaches_the_training_env_and_bad_values_are_one_line():
+    from conftest import ROOT
+    from hydra import compose, initialize_config_dir
+
+    from selfexp.config import register_configs
+    from selfexp.training.app import to_train_config
+    from selfexp.training.env import make_train_env
+
+    register_configs()
+    with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
+        tc = to_train_config(
+            compose("train", overrides=["profile=smoke", "logger=none", "robot.cone=elliptic"])
+        )
+        with pytest.raises(SystemExit, match=r"^selfexp: invalid config: robot.cone='square': choose one of"):
+            to_train_config(compose("train", overrides=["robot.cone=square"]))
+    env = make_train_env(tc, "walk", num_envs=2, seed=0)
+    try:
+        assert env.robot.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    finally:
+        env.close()

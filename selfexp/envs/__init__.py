@@ -76,7 +76,13 @@ def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: d
     """The arm's env. Of the legged env's options, those that would change it are refused; the others have
     nothing to act on (Meta-World places objects and goals itself, steps on one thread, has no torch maths to
     compile), so the runner may pass them as it does for every robot."""
-    refused = {"terminate_on_fall": False, "xml_path": None, "substeps": None, "target_distance": None}
+    refused = {
+        "terminate_on_fall": False,
+        "xml_path": None,
+        "substeps": None,
+        "target_distance": None,
+        "cone": None,
+    }
     for key, allowed in refused.items():
         if key in env_kw and env_kw[key] != allowed:
             ok = "it is Meta-World's" if allowed is None else f"only {allowed}"

@@ -22,7 +22,7 @@ from torchrl.envs import EnvBase
 from selfexp.envs import awake
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
-from selfexp.robots import TRAINABLE_ROBOTS, RobotModel, compile_model, robot_model
+from selfexp.robots import CONES, TRAINABLE_ROBOTS, RobotModel, compile_model, robot_model
 
 
 @dataclass
@@ -60,6 +60,8 @@ class EnvConfig:
     device: str = "cpu"
     # another MJCF file for the robot (same joints and actuators as its constants module)
     xml_path: str | None = None
+    # friction cone set at load (selfexp.robots.CONES); None = the model file's (pyramidal for the bundled robots)
+    cone: str | None = None
     # fuse observation and reward maths with inductor (~16 s for the first env in a process from an empty
     # inductor cache, ~5 s from a warm one, 1-2 s for each further env; ~5x less overhead than eager)
     compile: bool = False
@@ -72,6 +74,8 @@ class EnvConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.nthread < 0:
             raise ValueError(f"nthread must be >= 0, got {self.nthread}")
+        if self.cone is not None and self.cone not in CONES:
+            raise ValueError(f"cone={self.cone!r}: choose one of {', '.join(CONES)}")
         if self.min_physics_ms_per_thread is None:
             self.min_physics_ms_per_thread = 0.2 if self.keep_cores_awake else 0.75
         if not self.min_physics_ms_per_thread >= 0:
@@ -86,7 +90,9 @@ class BatchedMujocoEnv(EnvBase):
         self.cfg = cfg
         self.behavior = behavior
         self.robot: RobotModel = (
-            robot_model(cfg.robot) if cfg.xml_path is None else compile_model(cfg.robot, cfg.xml_path)
+            robot_model(cfg.robot, cfg.cone)
+            if cfg.xml_path is None
+            else compile_model(cfg.robot, cfg.xml_path, cfg.cone)
         )
         m = self.robot.model
         self._nq, self._nv, self._nu = m.nq, m.nv, m.nu

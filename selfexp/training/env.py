@@ -15,6 +15,7 @@ def env_options(tc: TrainConfig) -> dict[str, Any]:
         "terminate_on_fall": tc.robot.terminate_on_fall,
         "reset_noise_scale": tc.robot.reset_noise_scale,
         "xml_path": tc.robot.xml_path,
+        "cone": tc.robot.cone,
     }
 
 
