@@ -1,6 +1,7 @@
 # a sweep as Slurm jobs (pip install -e ".[launchers]"): hydra/launcher=slurm hydra.launcher.partition=gpu
-# signal_delay_s before a preemption or the time limit Slurm sends USR2 (submitit's signal); submitit requeues the
-# same job (same overrides, so the same run directory), which resumes from its last finished phase (docs/cluster.md)
+# signal_delay_s before the time limit Slurm sends USR2 (submitit's signal; on preemption it depends on the cluster);
+# submitit requeues the same job (same overrides, so the same run directory), which resumes from its last finished
+# phase (docs/cluster.md)
 defaults:
   - submitit_slurm
   - _self_
