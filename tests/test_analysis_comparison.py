@@ -145,7 +145,10 @@ def app(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
 
 
 def study_name() -> str:
-    names = sorted(p.stem for p in (REPO / "conf" / "experiment").glob("*.yaml"))
+    # study presets have a `study:` block; the freeze/lesion presets sweep transfers instead
+    names = sorted(
+        p.stem for p in (REPO / "conf" / "experiment").glob("*.yaml") if "\nstudy:" in p.read_text()
+    )
     if not names:
         pytest.skip("no study preset in conf/experiment/")
     return names[0]
