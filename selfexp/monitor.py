@@ -19,6 +19,7 @@ import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -134,14 +135,29 @@ def read_records(run_dir: str | os.PathLike) -> list[dict]:
     return out
 
 
+# Ctrl-C in a terminal and a cluster's preemption signal go to the whole process group: the training process
+# handles them, and the worker finishes its analysis or is dropped with it
+_PARENT_SIGNALS = (signal.SIGINT, signal.SIGUSR1, signal.SIGUSR2)
+
+
+@contextmanager
+def _signals_ignored():
+    """Ignore the parent's signals while a worker process is started (an ignored signal stays ignored in it)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = {sig: signal.signal(sig, signal.SIG_IGN) for sig in _PARENT_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+
+
 def _worker_init() -> None:
     """Lower the worker's priority and keep it to one thread, so the training loop keeps its cores."""
     import torch
 
-    # Ctrl-C in a terminal and a cluster's preemption signal go to the whole process group: the training
-    # process handles them, and the worker finishes or is dropped with it
-    for sig in (signal.SIGINT, signal.SIGUSR1, signal.SIGUSR2):
-        signal.signal(sig, signal.SIG_IGN)
     try:
         os.nice(WORKER_NICE)
     except OSError:
@@ -163,6 +179,7 @@ class SelfMonitor:
         self._futures: dict[tuple[str, str], Future] = {}
         self._done = {(r["source"], r["target"]) for r in read_records(self.run_dir)}
         self._lock = threading.Lock()
+        self._dropping = False
 
     def after_phase(self, manifest: dict) -> None:
         """Submit the pairs the finished phase completed (and any a killed run left unanalysed); never raises."""
@@ -178,7 +195,10 @@ class SelfMonitor:
                 if self._pool is None:
                     ctx = multiprocessing.get_context("spawn")  # no forked copy of the learner's threads
                     self._pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init)
-                fut = self._pool.submit(analyse_pair, self.run_dir, src.name, tgt.name, self.settings)
+                with (
+                    _signals_ignored()
+                ):  # the worker starts here and inherits them ignored, from its first line
+                    fut = self._pool.submit(analyse_pair, self.run_dir, src.name, tgt.name, self.settings)
                 self._futures[key] = fut
                 fut.add_done_callback(lambda f, key=key, step=step: self._finished(key, step, f))
         except Exception as exc:  # the monitor never stops training
@@ -186,7 +206,7 @@ class SelfMonitor:
 
     def _finished(self, key: tuple[str, str], step: int, fut: Future) -> None:
         try:
-            if fut.cancelled():
+            if fut.cancelled() or self._dropping:
                 return
             exc = fut.exception()
             if exc is not None:
@@ -212,14 +232,23 @@ class SelfMonitor:
         self.echo(f"selfexp: monitor: {what} not analysed ({msg}); training goes on")
 
     def close(self, wait: bool = True) -> None:
-        """Wait for the queued analyses (wait=False drops those not started) and stop the worker."""
-        if not wait:
-            self.logger = None  # the run's dashboard is being closed
-        if self._pool is not None:
-            if wait and any(not f.done() for f in self._futures.values()):
+        """Wait for the queued analyses and stop the worker; wait=False (an error or Ctrl-C) stops it at once,
+        and a resume analyses the pairs it dropped."""
+        if self._pool is None:
+            return
+        if wait:
+            if any(not f.done() for f in self._futures.values()):
                 self.echo("selfexp: monitor: waiting for the last analysis")
-            self._pool.shutdown(wait=wait, cancel_futures=not wait)
-            self._pool = None
+            self._pool.shutdown(wait=True)
+        else:
+            self._dropping = True
+            self.logger = None  # the run's dashboard is being closed
+            # Python >= 3.14 has terminate_workers(); before it, the pool's own table of its processes
+            procs = list(getattr(self._pool, "_processes", {}).values())
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:
+                proc.terminate()
+        self._pool = None
 
 
 def _finite(v) -> bool:

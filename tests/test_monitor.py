@@ -146,3 +146,48 @@ def test_monitor_settings_default_to_the_analysis_apps_and_the_studys_tau():
     assert (plain.tau, plain.num_states) == (AnalysisConfig().tau, AnalysisConfig().num_states)
     study = _compose("+experiment=hexapod_study")
     assert monitor.settings_for(study).tau == study.study.tau
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_worker_with_the_run_and_the_resume_analyses_every_pair_once(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import app_env
+
+    args = [
+        sys.executable,
+        str(ROOT / "launch/train.py"),
+        "profile=smoke",
+        "logger=none",
+        "monitor.self=true",
+    ]
+    args.append(f"runs_root={tmp_path}")
+    # its own process group, as a terminal's foreground job: Ctrl-C reaches the run and its worker alike
+    proc = subprocess.Popen(
+        args, cwd=tmp_path, env=app_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
+    seen = []
+    for line in proc.stdout:
+        seen.append(line)
+        if "selfexp: phase 2 (cycle 0, bob)" in line:
+            sent = time.monotonic()
+            os.killpg(proc.pid, signal.SIGINT)
+            break
+    out = "".join(seen) + proc.stdout.read()
+    assert proc.wait(timeout=60) == 130, out
+    assert time.monotonic() - sent < 30 and "Traceback" not in out and "not analysed" not in out
+    run = tmp_path / "quadruped/walk_wiggle_bob/smoke/seed_0"
+    assert rundir_phases(run) < 6
+    resumed = run_app("launch/train.py", *args[2:], cwd=tmp_path)
+    assert "resuming" in resumed.stdout + resumed.stderr
+    pairs = [(r["source_index"], r["target_index"]) for r in monitor.read_records(run)]
+    assert sorted(pairs) == [(i, i + 1) for i in range(5)]
+
+
+def rundir_phases(run) -> int:
+    return len(json.loads((run / "manifest.json").read_text())["phases"])
