@@ -73,8 +73,14 @@ def enabled(cfg: TrainConfig) -> bool:
 
 def analyse_pair(run_dir: str | os.PathLike, source: str, target: str, settings: PairSettings) -> dict:
     """The analysis library's tables for the run's checkpoints `source` -> `target` (folders under phases/)."""
-    from selfexp.analysis.discovery import RunInfo, condition_of
-    from selfexp.analysis.pipeline import checkpoint_rows, compute_structure, labels_for_tau, transition_rows
+    from selfexp.analysis.discovery import CONTINUAL, RunInfo, condition_of
+    from selfexp.analysis.pipeline import (
+        ALL_LAYERS,
+        checkpoint_rows,
+        compute_structure,
+        labels_for_tau,
+        transition_rows,
+    )
 
     start = time.perf_counter()
     run = Path(run_dir)
@@ -98,9 +104,12 @@ def analyse_pair(run_dir: str | os.PathLike, source: str, target: str, settings:
     tr_rows = transition_rows(
         structure, labels, settings.tau, side=settings.subnetwork_side, min_source_cycle=0
     )
+    # sizes and persistence are the new (target) checkpoint's; Δ splits units by monitor.subnetwork_side's blocks
     layers: dict[str, dict] = {r["layer"]: {k: r[k] for k in CHECKPOINT_KEYS} for r in ck_rows}
     for r in tr_rows:
-        layers.setdefault(r["layer"], {"self_size": r["self_size"], "task_size": r["task_size"]})
+        if r["layer"] == ALL_LAYERS:
+            hidden = [layers[r2["layer"]] for r2 in ck_rows]
+            layers[ALL_LAYERS] = {k: sum(h[k] for h in hidden) for k in ("self_size", "task_size")}
         layers[r["layer"]].update({k: r[k] for k in TRANSITION_KEYS})
     src, tgt = pair
     return {
@@ -113,7 +122,7 @@ def analyse_pair(run_dir: str | os.PathLike, source: str, target: str, settings:
         "source_behavior": src.behavior,
         "target_behavior": tgt.behavior,
         # whether the analysis app counts this pair as a transition (continual runs: a behaviour change)
-        "counted": info.condition != "continual" or src.behavior != tgt.behavior,
+        "counted": info.condition != CONTINUAL or src.behavior != tgt.behavior,
         **asdict(settings),
         "pool_size": structure.pool_size,
         "layers": layers,
