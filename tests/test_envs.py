@@ -193,6 +193,16 @@ def test_physics_threads_follow_torch_threads_and_do_not_change_results():
     _assert_same_motion([one, two], 20)
 
 
+def test_a_shared_machine_cuts_the_physics_threads_of_an_open_env_without_changing_results():
+    """limit_physics_threads (the training loop's answer to another job taking a core) moves every world in
+    one chunk, as one thread would, and the worlds move exactly as before."""
+    two = make_env("quadruped", "walk", num_envs=4, seed=0, nthread=2)
+    cut = make_env("quadruped", "walk", num_envs=4, seed=0, nthread=2)
+    cut.limit_physics_threads(1)
+    assert cut._chunk == 4 and two._chunk == 2
+    _assert_same_motion([two, cut], 20)
+
+
 def test_automatic_physics_threads_use_the_cores_only_where_there_is_physics_enough():
     """nthread=0 caps torch's thread count at what the batch's physics pays for: a thread needs
     min_physics_ms_per_thread of single-threaded physics per control step (0: always all threads)."""

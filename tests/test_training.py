@@ -556,3 +556,54 @@ def test_random_policy_baseline_depends_on_the_run_seed_only(tmp_path):
         results.append(manifest["random_returns"])
     assert set(results[0]) == {"walk", "wiggle", "bob"}
     assert results[0] == results[1]
+
+
+@pytest.mark.parametrize("threads", [0, 1])
+def test_a_running_phase_follows_the_cores_other_jobs_leave_free(tmp_path, monkeypatch, threads):
+    """While a phase runs, the learner's and the physics' threads follow what other processes use
+    (selfexp.cores.ThreadShare; here its third look reports another job on one core); a fixed
+    profile.threads never changes."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from selfexp import cores
+    from selfexp.config import register_configs
+    from selfexp.training.runner import CurriculumRunner
+
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    made: list[cores.ThreadShare] = []
+
+    class Share(cores.ThreadShare):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.looks = 0
+            made.append(self)
+
+        def poll(self):
+            self.looks += 1
+            if self.adaptive and self.looks == 3:
+                self.others, self.current = 1.0, 1
+                return 1
+            return None
+
+    monkeypatch.setattr(cores, "ThreadShare", Share)
+    register_configs()
+    overrides = ["profile=smoke", "logger=none", f"profile.threads={threads}"]
+    with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("train", overrides=overrides))
+    lines: list[str] = []
+    runner = CurriculumRunner(cfg, tmp_path / "run", echo=lines.append)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        res = runner._train_attempt(0, 0, "walk", 0, 0, None, None, {"total_env_steps": 0})
+        after = torch.get_num_threads()
+    finally:
+        torch.set_num_threads(before)
+    assert res.env_steps > 0 and made and made[0].looks > 3
+    said = [line for line in lines if "other processes keep" in line]
+    if threads == 0:
+        assert made[0].adaptive and after == 1
+        assert said == ["selfexp: other processes keep 1.0 cores busy: 1 thread from now on"]
+    else:
+        assert not made[0].adaptive and after == 2 and said == []

@@ -463,6 +463,12 @@ class BatchedMujocoEnv(EnvBase):
     def joint_names(self) -> tuple[str, ...]:
         return self.robot.joint_names
 
+    def limit_physics_threads(self, k: int) -> None:
+        """Step the worlds on at most `k` of the pool's threads from now on (the cores are shared with other
+        processes); results do not change, since each world's physics is the same on any thread."""
+        k = max(1, min(k, self._nthread))
+        self._chunk = -(-self.num_envs // k)
+
     @property
     def physics_threads(self) -> int:
         """How many threads step the worlds (EnvConfig.nthread, or the automatic choice of nthread=0)."""

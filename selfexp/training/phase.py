@@ -16,7 +16,7 @@ import torch
 from torchrl._utils import timeit
 from tqdm import tqdm
 
-from selfexp import dashboard, interrupt, rundir
+from selfexp import cores, dashboard, interrupt, rundir
 from selfexp.config import TrainConfig
 from selfexp.policy import NetworkSpec
 from selfexp.training.env import make_train_env
@@ -157,6 +157,11 @@ class PhaseTrainer:
             mininterval=1.0,
             file=sys.stderr,
         )
+        share = cores.ThreadShare(
+            torch.get_num_threads(),
+            min(cores.allowed_cores(), cores.useful_learner_threads(p.batch_size, c.network.width)),
+            adaptive=cores.fixed_threads(p.threads) is None,
+        )
         try:
             batches = iter(collector)
             while True:
@@ -182,6 +187,8 @@ class PhaseTrainer:
                 collector.update_policy_weights_()
                 bar.update(n)
                 interrupt.check()  # a Ctrl-C stops here, between batches (see selfexp.interrupt)
+                if (k := share.poll()) is not None:
+                    self._share_cores(k, share.others, env)
                 if steps - last_log >= p.log_every:
                     last_log = steps
                     stats = detector.stats()
@@ -243,6 +250,16 @@ class PhaseTrainer:
             history=history,
             success_rate=success_rate,
         )
+
+    def _share_cores(self, k: int, others: float | None, env) -> None:
+        """Take `k` threads for the rest of the phase (learner and physics): other processes' use changed."""
+        torch.set_num_threads(k)
+        env.limit_physics_threads(k)
+        # the line lands above the progress bar, and in train.log
+        with tqdm.external_write_mode(file=sys.stderr):
+            self.echo(
+                f"selfexp: other processes keep {others or 0:.1f} cores busy: {threads_text(k)} from now on"
+            )
 
     def _log_progress(self, data, losses, stats, detector, steps, updates, clock, global_step, bar) -> None:
         elapsed = clock.elapsed()

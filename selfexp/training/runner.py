@@ -349,7 +349,10 @@ class CurriculumRunner:
     def _pick_threads(self) -> None:
         """Size the learner's thread pool for the coming phase: profile.threads, a launcher's OMP_NUM_THREADS, or
         the cores this job may use that other processes leave free (selfexp.cores), measured again each phase."""
-        n = cores.learner_threads(self.cfg.profile.threads)
+        p = self.cfg.profile
+        n = cores.learner_threads(
+            p.threads, cores.useful_learner_threads(p.batch_size, self.cfg.network.width)
+        )
         if n != torch.get_num_threads() or self._learner_threads_said is None:
             torch.set_num_threads(n)
             # each phase's env steps its worlds on at most as many threads (EnvConfig.nthread=0), fewer where a
