@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from pathlib import Path
 from types import ModuleType
 
@@ -22,6 +22,58 @@ class RobotModelError(ValueError):
 
 
 @dataclass(frozen=True)
+class ObsLayout:
+    """An observation vector's parts, in order: each part's name and size, and the slice it takes."""
+
+    parts: tuple[tuple[str, int], ...]
+
+    @property
+    def dim(self) -> int:
+        return sum(size for _, size in self.parts)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.parts)
+
+    @cached_property
+    def slices(self) -> dict[str, slice]:
+        out, start = {}, 0
+        for name, size in self.parts:
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+    def __getitem__(self, name: str) -> slice:
+        return self.slices[name]
+
+    def records(self) -> list[dict]:
+        """The manifest's `observation_layout`: name, start and stop of each part."""
+        return [{"name": name, "start": s.start, "stop": s.stop} for name, s in self.slices.items()]
+
+
+# the authors' IsaacLab Ant observation (selfexp.envs.state.observation builds it in this order): each part's name
+# and size, None for one number per actuated joint
+ANT_OBSERVATION: tuple[tuple[str, int | None], ...] = (
+    ("torso_z", 1),
+    ("torso_linvel_body", 3),
+    ("torso_angvel_body", 3),
+    ("yaw", 1),
+    ("roll", 1),
+    ("angle_to_target", 1),
+    ("up_proj", 1),
+    ("heading_proj", 1),
+    ("joint_pos_normalised", None),
+    ("joint_vel_scaled", None),
+    ("previous_action", None),
+)
+
+
+def ant_layout(num_joints: int) -> ObsLayout:
+    """The Ant observation's layout for a robot with `num_joints` actuated joints."""
+    return ObsLayout(tuple((name, num_joints if size is None else size) for name, size in ANT_OBSERVATION))
+
+
+@dataclass(frozen=True)
 class RobotModel:
     """A compiled robot with the addresses the batched environment needs."""
 
@@ -35,6 +87,7 @@ class RobotModel:
     joint_upper: np.ndarray
     home_qpos: np.ndarray
     nstate: int
+    obs_layout: ObsLayout
 
     @property
     def num_joints(self) -> int:
@@ -42,15 +95,11 @@ class RobotModel:
 
     @property
     def obs_dim(self) -> int:
-        return 12 + 3 * self.num_joints
+        return self.obs_layout.dim
 
     @property
     def action_dim(self) -> int:
         return self.num_joints  # one position target per actuated joint
-
-    @property
-    def observation_layout(self) -> list[dict]:
-        return observation_layout(self.num_joints)
 
 
 # robot.cone: the friction cone of the model file (null), or one set at load. GPU engines pick another tangent frame
@@ -101,6 +150,7 @@ def compile_model(robot: str, xml_path: str | Path | None = None, cone: str | No
         joint_upper=upper,
         home_qpos=model.key_qpos[key].copy(),
         nstate=mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS),
+        obs_layout=ant_layout(len(C.JOINT_NAMES)),
     )
 
 
@@ -108,28 +158,6 @@ def compile_model(robot: str, xml_path: str | Path | None = None, cone: str | No
 def robot_model(robot: str, cone: str | None = None) -> RobotModel:
     """Cached `compile_model` for the bundled model files."""
     return compile_model(robot, cone=cone)
-
-
-def observation_layout(num_joints: int) -> list[dict]:
-    """Names and index ranges of the observation vector (the authors' IsaacLab Ant layout)."""
-    parts = [
-        ("torso_z", 1),
-        ("torso_linvel_body", 3),
-        ("torso_angvel_body", 3),
-        ("yaw", 1),
-        ("roll", 1),
-        ("angle_to_target", 1),
-        ("up_proj", 1),
-        ("heading_proj", 1),
-        ("joint_pos_normalised", num_joints),
-        ("joint_vel_scaled", num_joints),
-        ("previous_action", num_joints),
-    ]
-    out, start = [], 0
-    for name, size in parts:
-        out.append({"name": name, "start": start, "stop": start + size})
-        start += size
-    return out
 
 
 # the Meta-World v3 tasks selfexp trains the arm on (Continual World's task sets draw from these), by behaviour name
@@ -146,20 +174,22 @@ METAWORLD_TASKS = {
 # fingers r_close/l_close are driven by the 4th action, the hand by a mocap body (3 actions)
 SAWYER_ARM_JOINTS = tuple(f"right_j{i}" for i in range(7))
 # v3's 39-dim observation (the authors ran v1, whose observation had 12 dims: hand, gripper, object, goal)
-SAWYER_OBSERVATION = (
-    ("hand_pos", 3),
-    ("gripper_distance", 1),
-    ("object_0_pos", 3),
-    ("object_0_quat", 4),
-    ("object_1_pos", 3),
-    ("object_1_quat", 4),
-    ("previous_hand_pos", 3),
-    ("previous_gripper_distance", 1),
-    ("previous_object_0_pos", 3),
-    ("previous_object_0_quat", 4),
-    ("previous_object_1_pos", 3),
-    ("previous_object_1_quat", 4),
-    ("goal_pos", 3),
+SAWYER_OBSERVATION = ObsLayout(
+    (
+        ("hand_pos", 3),
+        ("gripper_distance", 1),
+        ("object_0_pos", 3),
+        ("object_0_quat", 4),
+        ("object_1_pos", 3),
+        ("object_1_quat", 4),
+        ("previous_hand_pos", 3),
+        ("previous_gripper_distance", 1),
+        ("previous_object_0_pos", 3),
+        ("previous_object_0_quat", 4),
+        ("previous_object_1_pos", 3),
+        ("previous_object_1_quat", 4),
+        ("goal_pos", 3),
+    )
 )
 
 
@@ -191,13 +221,9 @@ class SawyerArm:
         return len(self.joint_names)
 
     @property
-    def obs_dim(self) -> int:
-        return sum(size for _, size in SAWYER_OBSERVATION)
+    def obs_layout(self) -> ObsLayout:
+        return SAWYER_OBSERVATION
 
     @property
-    def observation_layout(self) -> list[dict]:
-        out, start = [], 0
-        for name, size in SAWYER_OBSERVATION:
-            out.append({"name": name, "start": start, "stop": start + size})
-            start += size
-        return out
+    def obs_dim(self) -> int:
+        return SAWYER_OBSERVATION.dim

@@ -14,7 +14,7 @@ from selfexp.envs import BEHAVIORS, make_env
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
 from selfexp.envs.batched import BatchedMujocoEnv
-from selfexp.robots import robot_model
+from selfexp.robots import SAWYER_OBSERVATION, robot_model
 
 OBS_DIM = {"quadruped": 36, "hexapod": 66}
 
@@ -292,6 +292,82 @@ def test_observation_layout_matches_the_authors_ant():
     lo, hi = torch.tensor(r.joint_lower), torch.tensor(r.joint_upper)
     torch.testing.assert_close(obs[12:20], ((2 * q - hi - lo) / (hi - lo)).float())
     assert torch.count_nonzero(obs[28:36]) == 0  # no previous action after a reset
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "hexapod", "sawyer"])
+def test_observation_layout_tiles_the_observation_once(robot):
+    """Every observation number belongs to exactly one named part, and the manifest's records say the same."""
+    layout = SAWYER_OBSERVATION if robot == "sawyer" else robot_model(robot).obs_layout
+    covered = np.zeros(layout.dim, dtype=int)
+    for part in layout.slices.values():
+        assert part.stop > part.start
+        covered[part] += 1
+    assert (covered == 1).all() and len(layout.slices) == len(layout.parts)
+    assert [(r["name"], r["stop"] - r["start"]) for r in layout.records()] == list(layout.parts)
+    if robot != "sawyer":
+        assert layout.dim == OBS_DIM[robot] == robot_model(robot).obs_dim
+
+
+def _named_parts(env: BatchedMujocoEnv, action: np.ndarray) -> dict[str, np.ndarray]:
+    """Each observation part of every world, from MuJoCo's own kinematics of the env's physics state (float64)."""
+    import mujoco
+
+    m, r = env.robot.model, env.robot
+    d = mujoco.MjData(m)
+    torso = m.body(r.constants.TORSO_BODY).id
+    rows = []
+    for state, a in zip(env._state, action, strict=True):
+        mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(m, d)
+        rot = d.xmat[torso].reshape(3, 3).copy()
+        vel = np.zeros(6)  # (angular, linear) in the torso frame
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, torso, vel, 1)
+        yaw = np.arctan2(rot[1, 0], rot[0, 0])
+        to_target = np.array([env.cfg.target_distance, 0.0]) - d.xpos[torso, :2]
+        q = np.array([d.joint(n).qpos[0] for n in r.joint_names])
+        lo, hi = np.array([m.joint(n).range for n in r.joint_names]).T
+        rows.append(
+            {
+                "torso_z": d.xpos[torso, 2:3].copy(),
+                "torso_linvel_body": vel[3:],
+                "torso_angvel_body": vel[:3],
+                "yaw": [yaw],
+                "roll": [np.arctan2(rot[2, 1], rot[2, 2])],
+                "angle_to_target": [np.angle(np.exp(1j * (np.arctan2(to_target[1], to_target[0]) - yaw)))],
+                "up_proj": [rot[2, 2]],
+                "heading_proj": [rot[:2, 0] @ to_target / np.linalg.norm(to_target)],
+                "joint_pos_normalised": (2 * q - hi - lo) / (hi - lo),
+                "joint_vel_scaled": S.DOF_VEL_SCALE * np.array([d.joint(n).qvel[0] for n in r.joint_names]),
+                "previous_action": np.clip(a, -1.0, 1.0),
+            }
+        )
+    return {k: np.stack([np.asarray(row[k], dtype=np.float64) for row in rows]) for k in rows[0]}
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "hexapod"])
+def test_each_observation_part_is_the_physics_it_names(robot):
+    """After a few random steps (a tilted, moving torso), each named slice of the observation equals the
+    quantity MuJoCo computes for it from the env's physics state, and `joint_pos` is the joint angles."""
+    env = make_env(robot, "walk", num_envs=3, seed=4)
+    td = env.reset()
+    g = np.random.default_rng(0)
+    for _ in range(6):
+        action = g.uniform(-1.2, 1.2, size=(3, env.robot.action_dim))
+        td["action"] = torch.as_tensor(action, dtype=torch.float32)
+        td = env.step(td)["next"]
+    layout = env.robot.obs_layout
+    obs = td["observation"].double().numpy()
+    parts = _named_parts(env, action.astype(np.float32))
+    assert list(parts) == list(layout.names)
+    assert np.abs(parts["torso_linvel_body"]).max() > 1e-2 and abs(parts["roll"]).max() > 1e-3  # it moves
+    for name, expected in parts.items():
+        np.testing.assert_allclose(obs[:, layout[name]], expected, rtol=1e-4, atol=1e-5, err_msg=name)
+    np.testing.assert_allclose(
+        td["joint_pos"].double().numpy(),
+        np.stack([[env._state[i][1 + a] for a in env.robot.qpos_adr] for i in range(3)]),
+        rtol=1e-6,
+    )
+    env.close()
 
 
 def test_bad_inputs_give_one_line_errors_naming_the_problem():

@@ -332,7 +332,7 @@ class BatchedMujocoEnv(EnvBase):
         action = action.clamp(-1.0, 1.0)
         qpos = state[:, self._qpos_slice]
         qvel = state[:, self._qvel_slice]
-        streak = R.update_streak(streak_buf, qvel[:, 3:6], self._params)
+        streak = R.update_streak(streak_buf, qvel[:, S.FREE_ANGVEL], self._params)
         s = self._body_state(qpos, qvel, action, action_buf, potential_buf, streak)
         terms = torch.stack(tuple(R.reward_terms(s, self.behavior).values()), dim=-1)
         reward = terms.sum(-1)

@@ -6,8 +6,14 @@ from dataclasses import dataclass
 
 import torch
 
+from selfexp.robots import ANT_OBSERVATION
+
 DOF_VEL_SCALE = 0.2  # IsaacLab Ant: joint velocities x 0.2 in the observation and the energy cost
 ANGVEL_SCALE = 1.0
+# a floating base's free joint: qpos starts with the torso position and (w, x, y, z) orientation, qvel with its
+# world-frame linear and body-frame angular velocity
+FREE_POS, FREE_QUAT = slice(0, 3), slice(3, 7)
+FREE_LINVEL, FREE_ANGVEL = slice(0, 3), slice(3, 6)
 
 
 @dataclass
@@ -77,12 +83,12 @@ def body_state(
     fall_height: float,
 ) -> BodyState:
     """The BodyState of N floating-base robots from their qpos (N, nq) and qvel (N, nv)."""
-    pos = qpos[:, 0:3]
-    quat = qpos[:, 3:7]
+    pos = qpos[:, FREE_POS]
+    quat = qpos[:, FREE_QUAT]
     rot = quat_to_rot(quat)
-    linvel_world = qvel[:, 0:3]
+    linvel_world = qvel[:, FREE_LINVEL]
     linvel_body = torch.einsum("nji,nj->ni", rot, linvel_world)  # R^T v
-    angvel_body = qvel[:, 3:6]  # MuJoCo's free joint angular velocity is in the body frame
+    angvel_body = qvel[:, FREE_ANGVEL]
     joint_pos = qpos[:, joint_qpos_idx]
     joint_vel = qvel[:, joint_dof_idx]
     joint_pos_scaled = (2 * joint_pos - joint_upper - joint_lower) / (joint_upper - joint_lower)
@@ -112,25 +118,23 @@ def body_state(
 
 
 def observation(s: BodyState) -> torch.Tensor:
-    """The authors' Ant observation: 12 torso terms, normalised joint positions, scaled joint velocities,
-    previous action (36 numbers for 8 joints, 66 for 18)."""
+    """The authors' Ant observation, its parts in selfexp.robots.ANT_OBSERVATION's order: 12 torso terms,
+    normalised joint positions, scaled joint velocities, previous action (36 numbers for 8 joints, 66 for 18)."""
     w, x, y, z = s.quat.unbind(-1)
     roll = torch.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     yaw = torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     angle_to_target = wrap_angle(torch.atan2(s.to_target[:, 1], s.to_target[:, 0]) - yaw)
-    return torch.cat(
-        (
-            s.pos[:, 2:3],
-            s.linvel_body,
-            s.angvel_body * ANGVEL_SCALE,
-            yaw[:, None],
-            roll[:, None],
-            angle_to_target[:, None],
-            s.up_proj[:, None],
-            s.heading_proj[:, None],
-            s.joint_pos_scaled,
-            s.joint_vel * DOF_VEL_SCALE,
-            s.action,  # the action just applied: the "previous action" of the next decision
-        ),
-        dim=-1,
-    )
+    parts = {
+        "torso_z": s.pos[:, 2:3],
+        "torso_linvel_body": s.linvel_body,
+        "torso_angvel_body": s.angvel_body * ANGVEL_SCALE,
+        "yaw": yaw[:, None],
+        "roll": roll[:, None],
+        "angle_to_target": angle_to_target[:, None],
+        "up_proj": s.up_proj[:, None],
+        "heading_proj": s.heading_proj[:, None],
+        "joint_pos_normalised": s.joint_pos_scaled,
+        "joint_vel_scaled": s.joint_vel * DOF_VEL_SCALE,
+        "previous_action": s.action,  # the action just applied: the "previous action" of the next decision
+    }
+    return torch.cat([parts[name] for name, _ in ANT_OBSERVATION], dim=-1)

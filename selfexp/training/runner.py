@@ -178,7 +178,7 @@ class CurriculumRunner:
             "joint_names": list(r.joint_names),
             "joint_lower": r.joint_lower.tolist(),
             "joint_upper": r.joint_upper.tolist(),
-            "observation_layout": r.observation_layout,
+            "observation_layout": r.obs_layout.records(),
             "control_dt": self.control_dt,
             "max_episode_steps": self.cfg.profile.max_episode_steps,
         }
