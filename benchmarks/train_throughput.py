@@ -200,8 +200,9 @@ def update_rows(
     return rows
 
 
-def selfexp_loop(steps: int, warmup: int, overrides: list[str]) -> dict:
-    """Env-steps/s of one training phase at the demo profile's settings (walk, quadruped)."""
+def selfexp_loop(steps: int, warmup: int, overrides: list[str], app_threads: bool = False) -> dict:
+    """Env-steps/s of one training phase at the demo profile's settings (walk, quadruped); with `app_threads`
+    the learner's threads are the training app's own choice (selfexp.cores), else the caller's."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -216,7 +217,11 @@ def selfexp_loop(steps: int, warmup: int, overrides: list[str]) -> dict:
                                           *overrides])  # fmt: skip
     tc = OmegaConf.to_object(cfg)
     tmp = Path("benchmarks/results/_loop_run")
-    runner = CurriculumRunner(tc, tmp, echo=lambda *a: None)
+    said: list[str] = []
+    runner = CurriculumRunner(tc, tmp, echo=said.append)
+    if app_threads:
+        runner._pick_threads()
+    threads_at_start = torch.get_num_threads()
     manifest = {"total_env_steps": 0}
     t0 = time.perf_counter()
     res = runner._train_attempt(0, 0, "walk", 0, 0, None, None, manifest)
@@ -234,6 +239,9 @@ def selfexp_loop(steps: int, warmup: int, overrides: list[str]) -> dict:
         "width": tc.network.width,
         "sac_compile": tc.sac.compile,
         "overrides": overrides,
+        "threads_at_start": threads_at_start,
+        "threads_at_end": torch.get_num_threads(),
+        "said": [line for line in said if line.startswith("selfexp:")],
     }
 
 
