@@ -206,6 +206,9 @@ def test_sawyer_trains_through_the_app_and_the_analysis_reads_its_four_layers(tm
     assert all(0.0 <= v <= 1.0 for v in m["random_success"].values())
     for ck in rundir.checkpoints(run):
         assert ck.meta["pass_metric"] == "success" and 0.0 <= ck.meta["success_rate"] <= 1.0
+        # the success curve forward transfer reads: (phase env steps, recent window's success) per log interval
+        steps, rates = zip(*ck.meta["success_history"], strict=True)
+        assert list(steps) == [160, 320, 480] and rates[-1] == ck.meta["success_rate"]
         ref = ck.reference()
         assert ref["observations"].shape == (40, 39) and ref["joint_pos"].shape == (40, 7)
         lo, hi = np.array(m["robot"]["joint_lower"]), np.array(m["robot"]["joint_upper"])
@@ -221,6 +224,8 @@ def test_sawyer_trains_through_the_app_and_the_analysis_reads_its_four_layers(tm
     assert all(0.0 <= r[t] <= 1.0 for r in cw["success_after_phase"] for t in cw["tasks"])
     (cycle,) = cw["cycles"]
     assert set(cycle["forgetting"]) == set(cw["tasks"]) and cycle["forgetting"]["peg_unplug_side"] == 0.0
+    # one run has no single-task reference: forward transfer is not available, and says so
+    assert not cw["forward_transfer"]["available"] and "no reference runs" in cw["forward_transfer"]["reason"]
     run_app("analysis/run.py", f"runs=[{run}]", "logger=none", cwd=tmp_path)
     (table,) = (tmp_path / "runs" / "analysis").glob("*/checkpoints.csv")
     rows = table.read_text().splitlines()

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import yaml
 
-from selfexp import dashboard, interrupt
+from selfexp import continual_world, dashboard, interrupt
 from selfexp.analysis import figures as F
 from selfexp.analysis import transfer
 from selfexp.analysis.comparison import compare_conditions, table_rows, terminal_summary
@@ -99,6 +99,57 @@ def run_info_rows(runs: list[RunInfo], structure: Structure) -> list[dict]:
             }
         )
     return rows
+
+
+def forward_transfer_of(runs: list[RunInfo]) -> dict | None:
+    """The arm's Continual World forward transfer of every continual run against the analysed single-task
+    controls of the same task (selfexp.continual_world); None for robots without task success."""
+    if runs[0].robot != "sawyer":
+        return None
+    controls = {r.label: r.path for r in runs if r.condition == CONTROL}
+    return {
+        r.label: continual_world.forward_transfer_metrics(r.path, controls)
+        for r in runs
+        if r.condition == CONTINUAL
+    }
+
+
+FT_COLUMNS = ("run", "cycle", "task", "FT", "AUC", "AUC reference", "window (env steps)", "reference runs",
+              "reason")  # fmt: skip
+
+
+def forward_transfer_rows(forward: dict) -> list[dict]:
+    """One report row per continual run, cycle and task, and the cycle's mean (one row where FT is not available)."""
+    rows = []
+    for label, ft in forward.items():
+        if not ft["available"]:
+            rows.append({"run": label, "reason": ft["reason"]})
+            continue
+        for c in ft["cycles"]:
+            for task, r in c["tasks"].items():
+                window = "{:g} to {:g}".format(*r["window"]) if r["window"] else ""
+                rows.append(
+                    {
+                        "run": label,
+                        "cycle": c["cycle"],
+                        "task": task,
+                        "FT": _or_nan(r["value"]),
+                        "AUC": _or_nan(r["auc"]),
+                        "AUC reference": _or_nan(r["reference_auc"]),
+                        "window (env steps)": window,
+                        "reference runs": r["references"],
+                        "reason": r["reason"] or "",
+                    }
+                )
+            rows.append(
+                {"run": label, "cycle": c["cycle"], "task": "mean", "FT": _or_nan(c["mean_forward_transfer"])}
+            )
+    return rows
+
+
+def _or_nan(v: float | None) -> float:
+    """A value the report shows as a dash where it is None (not available)."""
+    return math.nan if v is None else v
 
 
 def _stats_rows(stats: dict) -> list[dict]:
@@ -240,6 +291,7 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
             min_source_cycle=cfg.min_source_cycle,
             level=cfg.comparison_level,
         )
+        forward = forward_transfer_of(runs)
     with timer.stage("figures"):
         figures = render_figures(
             structure,
@@ -268,6 +320,7 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         "seed": cfg.seed,
         "runs": run_rows,
         "comparison": comparison,
+        **({"forward_transfer": forward} if forward is not None else {}),
         "main": main["stats"],
         "by_tau": by_tau,
         "tau_summary": tau_rows,
@@ -289,7 +342,14 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         stats=stats,
         files=files,
         timing=dict(timer.seconds),
-        summary=terminal_summary(comparison),
+        summary="\n".join(
+            [terminal_summary(comparison)]
+            + [
+                f"{label}: {line}"
+                for label, ft in (forward or {}).items()
+                for line in continual_world.forward_transfer_lines(ft)
+            ]
+        ),
     )
 
 
@@ -354,6 +414,18 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
         if test_rows
         else "<p>No continual-control pair to test.</p>",
     ]
+    if "forward_transfer" in stats:
+        ft_rows = forward_transfer_rows(stats["forward_transfer"])
+        lead += [
+            "<h2>Continual World forward transfer</h2>",
+            "<p>FT_i = (AUC_i − AUC_i^b) / (1 − AUC_i^b): the area under task i's success curve during its phase "
+            "against the same task's curve in the single-task controls' first phase (trained from scratch), each "
+            f"normalised by the common step window. Curve: {continual_world.SUCCESS_MEASURE}. Several control seeds: "
+            f"{continual_world.REFERENCE_AVERAGE}.</p>",
+            html_table(FT_COLUMNS, ft_rows)
+            if ft_rows
+            else "<p>No continual run to compute forward transfer for.</p>",
+        ]
     ckpt_cols = list(main["ckpt_rows"][0]) if main["ckpt_rows"] else []
     trans_cols = list(main["trans_rows"][0]) if main["trans_rows"] else []
     sections = [
@@ -459,6 +531,12 @@ def _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer) -> None:
                 for key in ("diff", "low", "high", "p"):
                     if math.isfinite(t[key]):
                         metrics[f"comparison/{scope}/{name.replace(' ', '')}/{key}"] = t[key]
+        for label, ft in stats.get("forward_transfer", {}).items():
+            for c in ft.get("cycles", []):
+                values = {t: r["value"] for t, r in c["tasks"].items()} | {"mean": c["mean_forward_transfer"]}
+                for task, v in values.items():
+                    if v is not None:
+                        metrics[f"forward_transfer/{label}/cycle{c['cycle']}/{task}"] = v
         dashboard.log_summary(logger, metrics)
         dashboard.log_images(
             logger, {f"figures/{f.name}": out / FIGURES_DIR / f"{f.name}.png" for f in figures}

@@ -84,6 +84,8 @@ class AttemptResult:
     # share of the last window_episodes episodes with a task success (None: the robot reports none)
     success_rate: float | None = None
     history: list[tuple[int, float]] = field(default_factory=list)
+    # (phase env steps, success_rate's window) at every log interval: the success curve (robots that report one)
+    success_history: list[tuple[int, float]] = field(default_factory=list)
 
 
 class PhaseTrainer:
@@ -141,6 +143,7 @@ class PhaseTrainer:
         status, reason = None, "max_steps" if a.budget is None else "budget"
         stats = detector.stats()
         history: list[tuple[int, float]] = []
+        success_history: list[tuple[int, float]] = []
         timeit.erase()
         clock = timeit("attempt").start()
         last_log = 0
@@ -197,7 +200,8 @@ class PhaseTrainer:
                         data, losses, stats, detector, steps, updates, clock, a.base_step + steps, bar
                     )
                     if successes:
-                        rate = {"train/success_rate": float(np.mean(successes))}
+                        success_history.append((steps, float(np.mean(successes))))
+                        rate = {"train/success_rate": success_history[-1][1]}
                         dashboard.log_metrics(self.logger, rate, a.base_step + steps)
                 if (
                     a.budget is None
@@ -249,6 +253,7 @@ class PhaseTrainer:
             episodes=detector.episodes,
             history=history,
             success_rate=success_rate,
+            success_history=success_history,
         )
 
     def _share_cores(self, k: int, others: float | None, env) -> None:

@@ -474,6 +474,9 @@ class CurriculumRunner:
                 "wall_time_s": result.wall_time_s,
                 # (phase env steps, mean return of the recent window) at every log interval
                 "return_history": [[s, r] for s, r in result.history if math.isfinite(r)],
+                # (phase env steps, share of the recent window's episodes with a success): Continual World's
+                # forward transfer reads it (selfexp.continual_world); empty for robots without success
+                "success_history": [[s, r] for s, r in result.success_history],
                 "created": rundir.now_iso(),
                 **extra_meta,
             }
