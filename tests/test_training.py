@@ -407,6 +407,57 @@ def test_sac_loss_is_the_same_with_vmapped_sequential_and_compiled_q_nets():
                    torch.device("cpu")).update(batch.clone())  # fmt: skip
 
 
+class _EachOptimiserOnItsOwn:
+    """The hand-written version of the agent's optimiser: three fused Adams, zeroed and stepped in turn."""
+
+    def __init__(self, *groups):
+        self.optimisers = [torch.optim.Adam(list(params), lr=lr, fused=True) for params, lr in groups]
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        for opt in self.optimisers:
+            opt.zero_grad(set_to_none=set_to_none)
+
+    def step(self) -> None:
+        for opt in self.optimisers:
+            opt.step()
+
+
+def test_grouped_optimisers_update_like_three_separate_ones_bit_for_bit():
+    """TorchRL's group_optimizers (one Adam, one group per optimiser) changes no parameter of the agent: three
+    updates give the same actor, Q-nets, targets and temperature as three fused Adams stepped one by one."""
+    from torchrl.data import Bounded
+
+    from selfexp.config import NetworkConfig, SACConfig
+    from selfexp.training.sac import make_agent, network_spec
+
+    net = NetworkConfig(width=16)
+    sac = SACConfig(
+        actor_lr=1e-3, critic_lr=3e-4, alpha_lr=3e-3
+    )  # three different rates: each group keeps its own
+    spec, action_spec = network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8))
+    agents = []
+    for _ in range(2):
+        torch.manual_seed(1)
+        agents.append(make_agent(net, sac, spec, action_spec, torch.device("cpu")))
+    grouped, separate = agents
+    groups = grouped.optimizer.param_groups
+    assert [g["lr"] for g in groups] == [1e-3, 3e-4, 3e-3] and all(g["fused"] for g in groups)
+    separate.optimizer = _EachOptimiserOnItsOwn(
+        (separate.loss.actor_network_params.flatten_keys().values(), sac.actor_lr),
+        (separate.loss.qvalue_network_params.flatten_keys().values(), sac.critic_lr),
+        ([separate.loss.log_alpha], sac.alpha_lr),
+    )
+    batch = _sac_batch()
+    for step in range(3):
+        for agent in agents:
+            torch.manual_seed(10 + step)  # the same reparameterised action samples
+            agent.update(batch.clone())
+    a, b = (dict(x.loss.named_parameters()) | dict(x.loss.named_buffers()) for x in agents)
+    assert a.keys() == b.keys() and len(a) > 4
+    for name in a:
+        assert torch.equal(a[name], b[name]), name
+
+
 def test_relu_backward_decompositions_match_pytorch():
     """The mask-free ReLU and leaky-ReLU backwards used under inductor give PyTorch's gradients bit for bit,
     zeros included."""

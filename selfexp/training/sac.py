@@ -1,5 +1,6 @@
 """SAC from TorchRL's parts: tanh-Gaussian ProbabilisticActor over selfexp's PolicyNet, two Q-nets,
-SACLoss, SoftUpdate, Adam optimisers and a fresh TensorDictReplayBuffer per phase."""
+SACLoss, SoftUpdate, Adam optimisers grouped into one (group_optimizers) and a fresh TensorDictReplayBuffer per
+phase."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
-from torchrl.objectives import SACLoss, SoftUpdate
+from torchrl.objectives import SACLoss, SoftUpdate, group_optimizers
 
 from selfexp.config import NetworkConfig, SACConfig
 from selfexp.policy import ACTIVATIONS, NetworkSpec, PolicyNet, QNet
@@ -79,14 +80,13 @@ def make_qvalue(net: NetworkConfig, obs_dim: int, act_dim: int, device: torch.de
 
 @dataclass
 class SACAgent:
-    """Everything one phase attempt trains: loss module (actor, Q-nets, targets, alpha) and optimisers."""
+    """Everything one phase attempt trains: loss module (actor, Q-nets, targets, alpha) and its optimiser."""
 
     actor: ProbabilisticActor
     loss: SACLoss
     target_updater: SoftUpdate
-    optim_actor: torch.optim.Optimizer
-    optim_critic: torch.optim.Optimizer
-    optim_alpha: torch.optim.Optimizer
+    # one Adam over three parameter groups, in this order: actor, Q-nets, log_alpha (each with its own lr)
+    optimizer: torch.optim.Optimizer
     grad_clip: float
     loss_fn: object = None
 
@@ -104,8 +104,7 @@ class SACAgent:
                 f"non-finite SAC loss (q={float(loss_q):.3g}, actor={float(loss_pi):.3g}, "
                 f"alpha={float(loss_alpha):.3g})"
             )
-        for opt in (self.optim_actor, self.optim_critic, self.optim_alpha):
-            opt.zero_grad(set_to_none=True)
+        self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         if self.grad_clip > 0:
             nn.utils.clip_grad_norm_(
@@ -114,9 +113,7 @@ class SACAgent:
             nn.utils.clip_grad_norm_(
                 self.loss.qvalue_network_params.values(True, True), self.grad_clip, foreach=True
             )
-        self.optim_actor.step()
-        self.optim_critic.step()
-        self.optim_alpha.step()
+        self.optimizer.step()
         self.target_updater.step()
         return {
             "loss_qvalue": loss_q.detach(),
@@ -193,13 +190,17 @@ def make_agent(
     critic_params = list(loss.qvalue_network_params.flatten_keys().values())
     # fused Adam: one kernel per parameter group instead of a Python loop over tensors (~7 % faster updates)
     fused = device.type in ("cpu", "cuda")
+    # grouped as TorchRL's SAC does: each optimiser's group keeps its lr and `fused`, and one step steps all three
+    optimizer = group_optimizers(
+        torch.optim.Adam(actor_params, lr=sac.actor_lr, fused=fused),
+        torch.optim.Adam(critic_params, lr=sac.critic_lr, fused=fused),
+        torch.optim.Adam([loss.log_alpha], lr=sac.alpha_lr, fused=fused),
+    )
     return SACAgent(
         actor=actor,
         loss=loss,
         target_updater=updater,
-        optim_actor=torch.optim.Adam(actor_params, lr=sac.actor_lr, fused=fused),
-        optim_critic=torch.optim.Adam(critic_params, lr=sac.critic_lr, fused=fused),
-        optim_alpha=torch.optim.Adam([loss.log_alpha], lr=sac.alpha_lr, fused=fused),
+        optimizer=optimizer,
         grad_clip=sac.grad_clip,
         loss_fn=compile_loss(loss, sac.compile_backend) if sac.compile else None,
     )
