@@ -65,22 +65,25 @@ def make_logger(
     config: Mapping[str, Any] | None = None,
     job_type: str = "train",
 ):
-    """A TorchRL logger for one job (None for backend `none`); W&B files go under `log_dir`."""
-    log_dir = Path(log_dir)
+    """A TorchRL logger for one job from TorchRL's `get_logger` (None for backend `none`): CSV files under
+    `log_dir/csv/<exp_name>`, W&B's under `log_dir/wandb`.
+
+    `exp_name` stays the caller's (robot, curriculum, seed, ...): TorchRL's `generate_exp_name` would append a
+    random id and the time, and that name is how a user finds a job's runs on the dashboard again."""
     if cfg.backend == "none":
         return None
-    if cfg.backend == "csv":
-        from torchrl.record.loggers.csv import CSVLogger
+    from torchrl.record.loggers import get_logger
 
-        logger = CSVLogger(exp_name=exp_name, log_dir=str(log_dir / "csv"))
+    log_dir = Path(log_dir)
+    if cfg.backend == "csv":
+        logger = get_logger("csv", str(log_dir / "csv"), exp_name)
         if config is not None:
             logger.log_hparams(dict(config))
         return logger
-    from torchrl.record.loggers.wandb import WandbLogger
-
-    offline = cfg.mode == "offline" or (cfg.mode == "auto" and not wandb_credentials_present())
-    log_dir.mkdir(parents=True, exist_ok=True)
-    kwargs: dict[str, Any] = {
+    wandb_kwargs: dict[str, Any] = {
+        "offline": cfg.mode == "offline" or (cfg.mode == "auto" and not wandb_credentials_present()),
+        "project": cfg.project,
+        "log_env_packages": False,
         "group": group,
         "tags": sorted(set(list(tags) + list(cfg.tags))),
         "job_type": job_type,
@@ -88,15 +91,8 @@ def make_logger(
         "reinit": "create_new",
     }
     if cfg.entity:
-        kwargs["entity"] = cfg.entity
-    return WandbLogger(
-        exp_name=exp_name,
-        offline=offline,
-        save_dir=str(log_dir),
-        project=cfg.project,
-        log_env_packages=False,
-        **kwargs,
-    )
+        wandb_kwargs["entity"] = cfg.entity
+    return get_logger("wandb", str(log_dir), exp_name, wandb_kwargs=wandb_kwargs)
 
 
 def log_metrics(logger, metrics: Mapping[str, float], step: int) -> None:
