@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from selfexp import dashboard
 from selfexp.dashboard import LoggerConfig
+from selfexp.envs.batched import check_backend
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
 from selfexp.policy import ACTIVATIONS, HEADS, INITS
 from selfexp.robots import CONES, TRAINABLE_ROBOTS
@@ -100,11 +101,15 @@ class RobotConfig:
     # friction cone: null = the model file's (pyramidal, the physics every run so far trained in); elliptic makes
     # MuJoCo C and the GPU engines agree (they pick other contact tangent frames; docs/cluster.md)
     cone: str | None = None
+    # physics engine: mujoco (MuJoCo C on CPU threads) or mjx (MuJoCo XLA on jax's device for `device`, the GPU's
+    # with device=cuda; needs the `gpu` extra, docs/gpu.md); the legged robots only
+    backend: str = "mujoco"
 
     def __post_init__(self) -> None:
         _require_choice("robot.name", self.name, TRAINABLE_ROBOTS)
         if self.cone is not None:
             _require_choice("robot.cone", self.cone, tuple(CONES))
+        check_backend("robot.backend", self.backend)
         _require_range("robot.reset_noise_scale", self.reset_noise_scale, low=0)
 
 

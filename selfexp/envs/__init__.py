@@ -1,7 +1,7 @@
 """Robots x behaviours as one batched TorchRL environment: `make_env(robot, behavior, num_envs, seed)`.
 
-The legged robots step in selfexp's batched MuJoCo env; the Sawyer arm (robot=sawyer) in Meta-World's own task
-envs behind the same interface (selfexp.envs.metaworld)."""
+The legged robots step in selfexp's batched MuJoCo env (MuJoCo C, or MJX with backend="mjx"); the Sawyer arm
+(robot=sawyer) in Meta-World's own task envs behind the same interface (selfexp.envs.metaworld)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import torch
 
 from selfexp.envs.batched import BEHAVIOR_KEYS, ENV_KEYS, BatchedMujocoEnv, EnvConfig
 from selfexp.envs.metaworld import MetaWorldEnv
+from selfexp.envs.mjx_backend import MjxBatchedEnv
 from selfexp.envs.rewards import BEHAVIORS, TERMS, BehaviorConfig, behavior
 from selfexp.robots import METAWORLD_TASKS, TRAINABLE_ROBOTS
 
@@ -23,6 +24,7 @@ __all__ = [
     "BehaviorConfig",
     "EnvConfig",
     "MetaWorldEnv",
+    "MjxBatchedEnv",
     "deterministic_rollout",
     "make_env",
 ]
@@ -59,7 +61,7 @@ def make_env(
     if robot == "sawyer":
         return _make_metaworld_env(beh, num_envs, seed, env_kw)
     cfg = EnvConfig(robot=robot, num_envs=num_envs, **env_kw)
-    return BatchedMujocoEnv(cfg, beh, seed=seed)
+    return (MjxBatchedEnv if cfg.backend == "mjx" else BatchedMujocoEnv)(cfg, beh, seed=seed)
 
 
 _builtin_behavior = behavior
@@ -82,6 +84,7 @@ def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: d
         "substeps": None,
         "target_distance": None,
         "cone": None,
+        "backend": "mujoco",
     }
     for key, allowed in refused.items():
         if key in env_kw and env_kw[key] != allowed:

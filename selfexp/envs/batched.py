@@ -3,11 +3,13 @@
 Physics runs in `mujoco.rollout` on a persistent thread pool (the GIL is released while it runs);
 observations and rewards are torch functions of the batched qpos/qvel (selfexp.envs.state / .rewards),
 so nothing loops over worlds in Python. Finished worlds are reset through TorchRL's partial-reset path
-(`step_and_maybe_reset`, used by collectors and `rollout(break_when_any_done=False)`).
+(`step_and_maybe_reset`, used by collectors and `rollout(break_when_any_done=False)`). With
+EnvConfig.backend="mjx" the physics runs on MuJoCo XLA instead (selfexp.envs.mjx_backend), the maths unchanged.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import time
 from dataclasses import dataclass, fields
 
@@ -23,6 +25,22 @@ from selfexp.envs import awake
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
 from selfexp.robots import CONES, TRAINABLE_ROBOTS, RobotModel, compile_model, robot_model
+
+# physics engines of the legged robots' env (EnvConfig.backend)
+BACKENDS = ("mujoco", "mjx")
+
+
+def check_backend(key: str, backend: str) -> None:
+    """A one-line error for an unknown physics backend, or for `mjx` where jax and mujoco-mjx are not installed."""
+    if backend not in BACKENDS:
+        raise ValueError(f"{key}={backend!r}: choose one of {', '.join(BACKENDS)}")
+    if backend == "mjx":
+        missing = [m for m in ("jax", "mujoco.mjx") if importlib.util.find_spec(m) is None]
+        if missing:
+            raise ValueError(
+                f"{key}=mjx needs {' and '.join(missing)}, which this environment lacks: "
+                'pip install -e ".[gpu]" (jax and mujoco-mjx, docs/gpu.md)'
+            )
 
 
 @dataclass
@@ -65,6 +83,10 @@ class EnvConfig:
     # fuse observation and reward maths with inductor (~16 s for the first env in a process from an empty
     # inductor cache, ~5 s from a warm one, 1-2 s for each further env; ~5x less overhead than eager)
     compile: bool = False
+    # physics engine (BACKENDS): `mujoco`, MuJoCo C through mujoco.rollout on CPU threads (float64); `mjx`,
+    # MuJoCo XLA on jax's device for `device` (float32, the GPU's where there is one; the `gpu` extra,
+    # selfexp.envs.mjx_backend, docs/gpu.md). Observations, rewards and resets are the same torch functions
+    backend: str = "mujoco"
 
     def __post_init__(self) -> None:
         if self.robot not in TRAINABLE_ROBOTS:
@@ -76,6 +98,7 @@ class EnvConfig:
             raise ValueError(f"nthread must be >= 0, got {self.nthread}")
         if self.cone is not None and self.cone not in CONES:
             raise ValueError(f"cone={self.cone!r}: choose one of {', '.join(CONES)}")
+        check_backend("backend", self.backend)
         if self.min_physics_ms_per_thread is None:
             self.min_physics_ms_per_thread = 0.2 if self.keep_cores_awake else 0.75
         if not self.min_physics_ms_per_thread >= 0:
@@ -96,26 +119,16 @@ class BatchedMujocoEnv(EnvBase):
         )
         m = self.robot.model
         self._nq, self._nv, self._nu = m.nq, m.nv, m.nu
-        self.num_envs = n = cfg.num_envs
+        self.num_envs = cfg.num_envs
         self.physics_dt = float(m.opt.timestep)
         self.control_dt = self.physics_dt * cfg.substeps
         self.fall_height = float(self.robot.constants.FALL_HEIGHT)
         self._params = behavior.params
-        # physics buffers (float64, what mujoco.rollout reads and writes)
+        # the home pose's full physics state (time, qpos, qvel), float64: what resets start from
         self._template = np.zeros(self.robot.nstate)
         d = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, d, m.key(self.robot.constants.HOME_KEYFRAME).id)
         mujoco.mj_getState(m, d, self._template, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        self._state = np.tile(self._template, (n, 1))
-        # float32 copy of the state that the observation/reward maths reads (one numpy cast per step)
-        self._state32 = np.zeros(self._state.shape, dtype=np.float32)
-        self._state32_t = torch.from_numpy(self._state32)
-        self._ctrl = np.zeros((n, cfg.substeps, self._nu))
-        self._out = np.zeros((n, cfg.substeps, self.robot.nstate))
-        self._out_sens = np.zeros((n, cfg.substeps, m.nsensordata))
-        # solver warm start from zero at every control step, so results never depend on thread scheduling
-        self._warmstart = np.zeros((n, self._nv))
-        self._models = [m] * n
         self._holds_awake = False
         if cfg.keep_cores_awake:
             awake.acquire()  # before the thread choice below, so it is timed as the env will run
@@ -127,7 +140,24 @@ class BatchedMujocoEnv(EnvBase):
             raise
 
     def _setup_physics_and_maths(self, seed: int) -> None:
+        self._setup_physics()
+        self._setup_maths(seed)
+
+    def _setup_physics(self) -> None:
+        """The physics state of every world and what steps it (a backend overrides this, `_physics_step`,
+        `_stepped_state`, `_state_tensor` and `_write_states`)."""
         cfg, m, n = self.cfg, self.robot.model, self.num_envs
+        # physics buffers (float64, what mujoco.rollout reads and writes)
+        self._state = np.tile(self._template, (n, 1))
+        # float32 copy of the state that the observation/reward maths reads (one numpy cast per step)
+        self._state32 = np.zeros(self._state.shape, dtype=np.float32)
+        self._state32_t = torch.from_numpy(self._state32)
+        self._ctrl = np.zeros((n, cfg.substeps, self._nu))
+        self._out = np.zeros((n, cfg.substeps, self.robot.nstate))
+        self._out_sens = np.zeros((n, cfg.substeps, m.nsensordata))
+        # solver warm start from zero at every control step, so results never depend on thread scheduling
+        self._warmstart = np.zeros((n, self._nv))
+        self._models = [m] * n
         self._nthread = self._choose_threads()
         self._datas = [mujoco.MjData(m) for _ in range(self._nthread)]
         # a persistent rollout object; with one thread (nthread=0 to MuJoCo) it steps on the calling thread
@@ -135,6 +165,10 @@ class BatchedMujocoEnv(EnvBase):
         self._pool.__enter__()
         # one contiguous chunk of worlds per thread: fewer pool tasks than MuJoCo's default of 10 per thread
         self._chunk = -(-n // self._nthread)
+
+    def _setup_maths(self, seed: int) -> None:
+        """The torch side: index tensors, per-world carried state, specs and the (compiled) maths."""
+        cfg, n = self.cfg, self.num_envs
         self._qpos_slice = slice(1, 1 + self._nq)
         self._qvel_slice = slice(1 + self._nq, 1 + self._nq + self._nv)
         dev = self.device
@@ -251,7 +285,14 @@ class BatchedMujocoEnv(EnvBase):
 
     def _sample_initial_states(self, idx: np.ndarray) -> None:
         """Home pose plus noise for the worlds in `idx` (joint angles stay inside their ranges)."""
-        k = len(idx)
+        self._write_states(idx, self._initial_states(len(idx)))
+
+    def _write_states(self, idx: np.ndarray, states: np.ndarray) -> None:
+        """Set the full physics state (float64, one row per world) of the worlds in `idx`."""
+        self._state[idx] = states
+
+    def _initial_states(self, k: int) -> np.ndarray:
+        """`k` reset states (k, nstate) from the env's random stream: the home pose, noisy joints and velocities."""
         scale = self.cfg.reset_noise_scale
         st = np.tile(self._template, (k, 1))
         qpos = st[:, self._qpos_slice]
@@ -260,7 +301,7 @@ class BatchedMujocoEnv(EnvBase):
         noisy = qpos[:, adr] + self._rng.uniform(-scale, scale, size=(k, len(adr)))
         qpos[:, adr] = np.clip(noisy, self.robot.joint_lower, self.robot.joint_upper)
         qvel[:] = scale * self._rng.standard_normal(size=qvel.shape)
-        self._state[idx] = st
+        return st
 
     # ----------------------------------------------------------------- EnvBase API
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -300,20 +341,32 @@ class BatchedMujocoEnv(EnvBase):
 
     def _set_controls(self, action: torch.Tensor) -> None:
         """Check the action batch and write it, clipped to [-1, 1], into every substep's controls."""
+        self._check_action_shape(action)
+        a = self._finite_action_numpy(action)
+        np.clip(a[:, None, :], -1.0, 1.0, out=self._ctrl)
+
+    def _check_action_shape(self, action: torch.Tensor) -> None:
         expected = (self.num_envs, self._nu)
         if tuple(action.shape) != expected:
             raise ValueError(
                 f"action has shape {tuple(action.shape)}, but robot {self.cfg.robot!r} with num_envs="
                 f"{self.num_envs} takes actions of shape {expected}"
             )
+
+    @staticmethod
+    def _finite_action_numpy(action: torch.Tensor) -> np.ndarray:
+        """The action batch as float32 numpy on the CPU (a view where it is there), refused if not finite."""
         # numpy on a zero-copy view: a few microseconds, where the same checks as torch ops cost ~0.1 ms a step
         a = action.detach().to(device="cpu", dtype=torch.float32).numpy()
         if not np.isfinite(a).all():
-            bad = np.flatnonzero(~np.isfinite(a).all(-1)).tolist()
-            raise ValueError(
-                f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}"
-            )
-        np.clip(a[:, None, :], -1.0, 1.0, out=self._ctrl)
+            raise BatchedMujocoEnv._nonfinite_action(np.flatnonzero(~np.isfinite(a).all(-1)).tolist())
+        return a
+
+    @staticmethod
+    def _nonfinite_action(rows: list[int]) -> ValueError:
+        return ValueError(
+            f"action contains NaN or inf in world(s) {rows[:10]}{'...' if len(rows) > 10 else ''}"
+        )
 
     def _compute(
         self,
@@ -396,12 +449,12 @@ class BatchedMujocoEnv(EnvBase):
         action = tensordict.get("action")
         self._set_controls(action)
         self._physics_step()
-        np.copyto(self._state, self._out[:, -1])
+        state = self._stepped_state()
         # outside the compiled kernel: inductor, handed the traced graph, ordered this copy after the write to
         # `_action` that it must precede
         self._prev_action.copy_(self._action)
         obs, joint_pos, terms, reward, step_count, done, terminated, truncated = self._compute_fn(
-            self._state_tensor(),
+            state,
             action.to(device=self.device, dtype=torch.float32),
             self._action,
             self._potential,
@@ -441,6 +494,11 @@ class BatchedMujocoEnv(EnvBase):
             sensordata=self._out_sens,
             chunk_size=self._chunk,
         )
+
+    def _stepped_state(self) -> torch.Tensor:
+        """The state after `_physics_step`, kept as the env's state and returned as `_state_tensor` does."""
+        np.copyto(self._state, self._out[:, -1])
+        return self._state_tensor()
 
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.default_rng(seed)

@@ -16,6 +16,7 @@ def env_options(tc: TrainConfig) -> dict[str, Any]:
         "reset_noise_scale": tc.robot.reset_noise_scale,
         "xml_path": tc.robot.xml_path,
         "cone": tc.robot.cone,
+        "backend": tc.robot.backend,
     }
 
 
