@@ -70,19 +70,25 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--loop-steps", type=int, default=30720)
     ap.add_argument("--out", default="benchmarks/results/sharing.json")
+    ap.add_argument("--only", type=int, nargs="*", help="run only these scenarios (indices into the plan)")
     ap.add_argument("--job", action="store_true", help=argparse.SUPPRESS)
     args, overrides = ap.parse_known_args()
     if args.job:
         run_one_job(args.loop_steps, overrides)
         return
-    fixed2 = ["profile.threads=2"]
+    fixed2, wide = ["profile.threads=2"], ["network.width=256"]
     plan = [
         ("alone", [[]], False),
         ("two demo jobs side by side", [[], []], False),
         ("beside a 2-thread matmul program", [[]], True),
         ("alone, 2 threads fixed (profile.threads=2)", [fixed2], False),
         ("two side by side, 2 threads fixed each", [fixed2, fixed2], False),
+        # an update a second thread pays for: each job starts on both cores, then takes its share
+        ("alone, 2 x 256 networks", [wide], False),
+        ("two side by side, 2 x 256 networks", [wide, wide], False),
     ]
+    if args.only:
+        plan = [plan[i] for i in args.only]
     rows = []
     for name, jobs, hog in plan:
         print(f"{name} ...", flush=True)
@@ -104,6 +110,9 @@ def main() -> None:
         )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if args.only and out.is_file():  # a partial run replaces its own scenarios and keeps the others
+        names = {r["scenario"] for r in rows}
+        rows = [r for r in json.loads(out.read_text())["scenarios"] if r["scenario"] not in names] + rows
     out.write_text(json.dumps({"loop_steps": args.loop_steps, "scenarios": rows}, indent=2) + "\n")
     print(f"wrote {out}")
 
