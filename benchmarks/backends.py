@@ -56,6 +56,7 @@ def measure(backend: str, robot: str, n: int, device: str, seconds: float, repea
         "env": _rate(env_step, n * sub, seconds, repeats),
         "physics": _rate(physics_step, n * sub, seconds, repeats),
         "threads": env.physics_threads,
+        "substeps": sub,
     }
     env.close()
     return row
