@@ -208,6 +208,11 @@ def fixed_threads(requested: int = 0) -> int | None:
     return None
 
 
+def most_learner_threads(useful: int | None = None) -> int:
+    """The most learner threads this job takes: the cores it may use, cut to the `useful` threads of its update."""
+    return allowed_cores() if useful is None else min(allowed_cores(), max(1, useful))
+
+
 def learner_threads(requested: int = 0, useful: int | None = None) -> int:
     """Threads for the learner: `requested` if > 0, OMP_NUM_THREADS if set (a launcher's share), else the
     allowed cores cut to those other processes leave free and to the `useful` threads of the update (at least
@@ -215,5 +220,4 @@ def learner_threads(requested: int = 0, useful: int | None = None) -> int:
     fixed = fixed_threads(requested)
     if fixed is not None:
         return fixed
-    most = allowed_cores() if useful is None else min(allowed_cores(), max(1, useful))
-    return _threads_for(free_cores(), most)
+    return _threads_for(free_cores(), most_learner_threads(useful))

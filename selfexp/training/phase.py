@@ -162,7 +162,7 @@ class PhaseTrainer:
         )
         share = cores.ThreadShare(
             torch.get_num_threads(),
-            min(cores.allowed_cores(), cores.useful_learner_threads(p.batch_size, c.network.width)),
+            cores.most_learner_threads(cores.useful_learner_threads(p.batch_size, c.network.width)),
             adaptive=cores.fixed_threads(p.threads) is None,
         )
         try:

@@ -348,7 +348,8 @@ class CurriculumRunner:
 
     def _pick_threads(self) -> None:
         """Size the learner's thread pool for the coming phase: profile.threads, a launcher's OMP_NUM_THREADS, or
-        the cores this job may use that other processes leave free (selfexp.cores), measured again each phase."""
+        the cores this job may use that other processes leave free, no more than the update can use
+        (selfexp.cores), measured again each phase."""
         p = self.cfg.profile
         n = cores.learner_threads(
             p.threads, cores.useful_learner_threads(p.batch_size, self.cfg.network.width)
