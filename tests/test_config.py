@@ -54,6 +54,15 @@ def test_paper_profile_holds_the_paper_settings():
     assert tc.plateau.window_episodes == 50_000 and tc.plateau.min_return == 500.0
 
 
+def test_paper_profile_does_one_update_per_vector_step_as_the_authors_code_did():
+    """profile.updates_per_step counts updates per vector step (steps_per_batch of them per collector batch):
+    `profile=paper` does 1 per step of all 8192 worlds, and profile.updates_per_step=32 gives the paper's text."""
+    tc = _compose("profile=paper")
+    assert tc.profile.steps_per_batch == 1 and tc.profile.updates_per_step == 1.0
+    assert tc.sac.compile  # the update reads nothing on the host only compiled (docs/gpu.md)
+    assert _compose("profile=paper", "profile.updates_per_step=32").profile.updates_per_step == 32.0
+
+
 def test_controls_run_as_many_phases_per_cycle_as_the_continual_curriculum():
     continual = len(_compose().curriculum.behaviors)
     for c in ("walk_only", "wiggle_only", "bob_only"):

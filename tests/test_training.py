@@ -259,7 +259,11 @@ def test_nan_loss_fails_the_attempt_without_corrupting_the_checkpoint(tmp_path):
     m = rundir.read_manifest(run_dir)
     first = m["phases"][0]
     assert [a["status"] for a in first["attempts"]] == ["failed", "failed"]
-    assert all(a["reason"].startswith("nan_loss") for a in first["attempts"])
+    # the first update already sees the infinite rewards; the check after the batch's updates reports it
+    reason = (
+        r"nan_loss: non-finite SAC loss \(q=\S+, actor=\S+, alpha=\S+\) at update 1, found after update \d+; "
+    )
+    assert all(re.match(reason, a["reason"]) for a in first["attempts"]), first["attempts"]
     for a in first["attempts"]:
         net = rundir.load_actor(run_dir / a["checkpoint"], m)
         assert all(torch.isfinite(p).all() for p in net.parameters())
@@ -456,6 +460,141 @@ def test_grouped_optimisers_update_like_three_separate_ones_bit_for_bit():
     assert a.keys() == b.keys() and len(a) > 4
     for name in a:
         assert torch.equal(a[name], b[name]), name
+
+
+def test_a_non_finite_loss_stops_the_weights_without_a_host_sync_and_is_raised_at_the_check():
+    """An update with an infinite loss raises nothing itself (that would wait for the device): the fused optimiser
+    skips its step and every later one, and raise_if_nonfinite names the update and its losses."""
+    from torchrl.data import Bounded
+
+    from selfexp.config import NetworkConfig, SACConfig
+    from selfexp.training.sac import NonFiniteLoss, make_agent, network_spec
+
+    net = NetworkConfig(width=16)
+    torch.manual_seed(0)
+    agent = make_agent(net, SACConfig(), network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8)),
+                       torch.device("cpu"))  # fmt: skip
+    good, bad = _sac_batch(), _sac_batch()
+    bad["next", "reward"][0] = float("inf")
+    for _ in range(2):
+        agent.update(good.clone())
+    agent.raise_if_nonfinite()  # all finite so far: nothing to say
+    before = {k: v.clone() for k, v in agent.loss.named_parameters()}
+    for batch in (bad, good, good):
+        agent.update(batch.clone())
+    for name, param in agent.loss.named_parameters():
+        assert torch.equal(param, before[name]), name
+    with pytest.raises(NonFiniteLoss, match=r"^non-finite SAC loss \(q=(inf|nan), actor=.*, alpha=.*\) at update 3, "
+                       r"found after update 5; the optimiser skipped the steps from update 3 on$"):  # fmt: skip
+        agent.raise_if_nonfinite()
+
+
+HOST_READS = ("item", "tolist", "__bool__", "__float__", "__int__", "__index__", "numpy")
+
+
+def _learner_steady_state(device: torch.device, updates: int):
+    """A compiled agent, a device replay buffer and a collector-like batch on `device`, with one update done (the
+    compile), and the steady state between two log intervals as a function: extend, note the episodes, update."""
+    from torchrl.data import Bounded
+
+    from selfexp.config import NetworkConfig, SACConfig
+    from selfexp.training.phase import FinishedEpisodes
+    from selfexp.training.sac import make_agent, make_replay_buffer, network_spec
+
+    net = NetworkConfig(width=16)
+    torch.manual_seed(0)
+    sac = SACConfig(compile=True, compile_backend="aot_eager")
+    agent = make_agent(net, sac, network_spec(net, 36, 8), Bounded(-1.0, 1.0, shape=(1, 8)), device)
+    rb = make_replay_buffer(1024, 32, device)
+    batch = _sac_batch(64).reshape(8, 8)  # 8 worlds x 8 vector steps, as the collector gives them
+    batch["next", "done"][:, -1] = True
+    batch["next", "episode_reward"] = torch.arange(64.0).reshape(8, 8, 1)
+    batch["next", "episode_success"] = torch.arange(64).reshape(8, 8, 1) % 3 == 0
+    batch = batch.to(device)
+    episodes = FinishedEpisodes()
+    rb.extend(batch.reshape(-1))
+    agent.update(rb.sample())
+
+    def steady_state():
+        episodes.add(batch)
+        rb.extend(batch.reshape(-1))
+        for _ in range(updates):
+            agent.update(rb.sample())
+
+    return agent, episodes, steady_state
+
+
+def test_collect_replay_and_updates_read_nothing_on_the_host_between_checks(monkeypatch):
+    """The learner's steady state (a batch's episode ends noted, the batch into the replay buffer, N updates)
+    reads no tensor on the host, the reads that wait for a GPU; the phase's host check then reads them at once."""
+    agent, episodes, steady_state = _learner_steady_state(torch.device("cpu"), updates=4)
+    reads: list[str] = []
+    for name in HOST_READS:
+        original = getattr(torch.Tensor, name)
+        monkeypatch.setattr(torch.Tensor, name,
+                            lambda self, *a, _f=original, _n=name, **k: reads.append(_n) or _f(self, *a, **k))  # fmt: skip
+    for _ in range(3):
+        steady_state()
+    assert reads == []
+    agent.raise_if_nonfinite()
+    returns, successes = episodes.drain()
+    # world by world, batch after batch: the order the plateau detector always saw them in
+    assert reads and returns == [7.0, 15.0, 23.0, 31.0, 39.0, 47.0, 55.0, 63.0] * 3
+    assert successes == [False, True, False, False, True, False, False, True] * 3
+    assert episodes.drain() == ([], [])
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_collect_replay_and_updates_never_synchronise_with_a_gpu():
+    """The same steady state on a GPU under torch's sync debug mode, which raises at any device-host sync."""
+    agent, _, steady_state = _learner_steady_state(torch.device("cuda"), updates=8)
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        for _ in range(3):
+            steady_state()
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
+    agent.raise_if_nonfinite()
+
+
+def _smoke_attempt(tmp_path, behavior: str, *overrides: str, budget: int | None = None):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from selfexp.config import register_configs
+    from selfexp.training.runner import CurriculumRunner
+
+    register_configs()
+    with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("train", overrides=["profile=smoke", "logger=none", *overrides]))
+    runner = CurriculumRunner(cfg, tmp_path / "run", echo=lambda *a: None)
+    return runner._train_attempt(0, 0, behavior, 0, 0, None, None, {"total_env_steps": 0}, budget=budget)
+
+
+def test_host_checks_at_log_intervals_see_the_same_episodes_and_stop_at_an_interval(tmp_path, monkeypatch):
+    """As on a GPU (host checks at log intervals and the last batch only): a fixed budget trains and records
+    exactly what checks at every batch do, and a plateau can only be found at a log interval."""
+    from selfexp.training import phase
+
+    def attempts():
+        budget = _smoke_attempt(tmp_path, "walk", budget=640)
+        plateau = _smoke_attempt(tmp_path, "walk", "profile.log_every=320")
+        return budget, plateau
+
+    budget, plateau = attempts()
+    monkeypatch.setattr(phase, "checks_every_batch", lambda device: False)
+    budget_at_logs, plateau_at_logs = attempts()
+    a, b = budget, budget_at_logs
+    for r in (a, b):
+        assert r.episodes > 0 and r.reason == "budget"
+    recorded = ("env_steps", "updates", "episodes", "final_return", "history", "stats")
+    assert [getattr(a, k) for k in recorded] == [getattr(b, k) for k in recorded]
+    assert all(torch.equal(a.actor[k], b.actor[k]) for k in a.actor)
+    # checked every batch, walk plateaus at 480 steps, between the log intervals at 320 and 640
+    assert (plateau.reason, plateau.env_steps) == ("plateau", 480)
+    steps, max_steps = plateau_at_logs.env_steps, 800
+    assert steps > 480 and (steps % 320 == 0 or steps == max_steps)
 
 
 def test_relu_backward_decompositions_match_pytorch():

@@ -6,8 +6,9 @@ profile:
   num_envs: 8192
   max_episode_steps: 1000
   steps_per_batch: 1
-  # the paper's "32 updates / env step" (each env step is one step of all 8192 worlds)
-  updates_per_step: 32.0
+  # one update of batch 32,768 per vector step of 8192 worlds, what the authors' rl_games 1.6.1 did (it never read
+  # their updates_per_step: 32; docs/authors_code.md); profile.updates_per_step=32 gives the paper's text
+  updates_per_step: 1.0
   batch_size: 32768
   buffer_size: 1000000
   # 10,000 vector steps of random actions at the start of every phase (rl_games' num_warmup_steps)
@@ -18,6 +19,10 @@ profile:
   # one transfer (freeze / lesion, +experiment=freeze|lesion): the authors' 1e8-5e8 window ends at 5e8 (their
   # freeze runs stopped at 5.5e8, their lesion runs at 7.5e8: profile.transfer_steps=750000000)
   transfer_steps: 500000000
+# the update reads nothing on the host only compiled: TorchRL's TanhNormal checks its bounds on the host in eager
+# mode, a GPU sync each time (selfexp.training.sac)
+sac:
+  compile: true
 plateau:
   # all in aggregated env steps (summed over the 8192 worlds)
   min_steps: 250000000

@@ -1,7 +1,12 @@
 """One phase attempt's training: env, collector, fresh replay buffer, SAC updates, plateau or fixed budget.
 
 Extensions of a phase (freezing, lesioning) are PhaseHooks, called at fixed points of the attempt, so the loop
-here has no branch for any of them."""
+here has no branch for any of them.
+
+The loop reads the device only at its host checks: the finite-loss flag (SACAgent.raise_if_nonfinite), the
+returns of the episodes that ended (FinishedEpisodes, for the plateau detector) and the plateau decision. On a CPU
+every collector batch is a host check, as reading a tensor costs nothing there; on an accelerator only each log
+interval and the attempt's last batch are, so collection, replay and updates queue on the device in between."""
 
 from __future__ import annotations
 
@@ -35,6 +40,38 @@ _RB_KEYS = (
 )
 # TorchRL timeit sections of an attempt, logged as time/<name>_s (totals over the attempt)
 _TIMERS = ("collect", "update")
+
+
+def checks_every_batch(device: torch.device) -> bool:
+    """Whether every collector batch is a host check (module docstring): on a CPU, where reads cost nothing."""
+    return device.type == "cpu"
+
+
+class FinishedEpisodes:
+    """The returns (and task successes) of the episodes that end in the collected batches, kept on the batches'
+    device until `drain` moves them to the host at once, in the order of the batches' done masks."""
+
+    def __init__(self) -> None:
+        self._done: list[torch.Tensor] = []
+        self._returns: list[torch.Tensor] = []
+        self._successes: list[torch.Tensor] = []
+
+    def add(self, data) -> None:
+        """Keep one collector batch's episode ends (copies: the collector may reuse its batch)."""
+        self._done.append(data["next", "done"].reshape(-1).clone())
+        self._returns.append(data["next", "episode_reward"].reshape(-1).clone())
+        if ("next", "episode_success") in data.keys(True):
+            self._successes.append(data["next", "episode_success"].reshape(-1).clone())
+
+    def drain(self) -> tuple[list[float], list[bool]]:
+        """The returns and successes of the episodes that ended since the last drain, oldest first."""
+        if not self._done:
+            return [], []
+        done = torch.cat(self._done)
+        returns = torch.cat(self._returns)[done].tolist()
+        successes = torch.cat(self._successes)[done].tolist() if self._successes else []
+        self._done, self._returns, self._successes = [], [], []
+        return returns, successes
 
 
 class PhaseHooks:
@@ -138,6 +175,8 @@ class PhaseTrainer:
             c.plateau.std_coeff,
         )
         max_steps = a.budget if a.budget is not None else c.plateau.max_steps
+        check_every_batch = checks_every_batch(self.device)
+        episodes = FinishedEpisodes()
         steps = updates = 0
         update_credit = 0.0
         status, reason = None, "max_steps" if a.budget is None else "budget"
@@ -173,12 +212,7 @@ class PhaseTrainer:
                 with timeit("update"):
                     n = data.numel()
                     steps += n
-                    done = data["next", "done"].squeeze(-1)
-                    if bool(done.any()):
-                        finished = data["next", "episode_reward"].squeeze(-1)[done]
-                        detector.add(finished.tolist())
-                        if ("next", "episode_success") in data.keys(True):
-                            successes.extend(data["next", "episode_success"].squeeze(-1)[done].tolist())
+                    episodes.add(data)
                     rb.extend(data.select(*_RB_KEYS).reshape(-1))
                     if steps >= warmup and len(rb) >= p.batch_size:
                         update_credit += p.updates_per_step * p.steps_per_batch
@@ -192,7 +226,14 @@ class PhaseTrainer:
                 interrupt.check()  # a Ctrl-C stops here, between batches (see selfexp.interrupt)
                 if (k := share.poll()) is not None:
                     self._share_cores(k, share.others, env)
-                if steps - last_log >= p.log_every:
+                log_due = steps - last_log >= p.log_every
+                if not (check_every_batch or log_due or steps >= max_steps):
+                    continue  # no host check: the next batch queues behind this one's updates
+                returns, ended_successes = episodes.drain()
+                detector.add(returns)
+                successes.extend(ended_successes)
+                agent.raise_if_nonfinite()
+                if log_due:
                     last_log = steps
                     stats = detector.stats()
                     history.append((steps, detector.recent_mean()))

@@ -1,11 +1,16 @@
 """SAC from TorchRL's parts: tanh-Gaussian ProbabilisticActor over selfexp's PolicyNet, two Q-nets,
 SACLoss, SoftUpdate, Adam optimisers grouped into one (group_optimizers) and a fresh TensorDictReplayBuffer per
-phase."""
+phase.
+
+An update never waits for the device (with its fused Adam, on a CPU or CUDA device): whether its losses were
+finite is kept on the device and read by `SACAgent.raise_if_nonfinite` at the phase's host checks
+(selfexp.training.phase). Compiled (`sac.compile`), the update reads no tensor on the host at all; in eager mode
+TorchRL's TanhNormal checks its bounds on the host each time it is built."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 from tensordict import TensorDict
@@ -23,6 +28,12 @@ from selfexp.training.compile import compile_loss
 
 class NonFiniteLoss(RuntimeError):
     """A SAC loss became NaN or infinite: the phase attempt stops and counts as failed."""
+
+
+def _skips_steps_on_device(optimizer: torch.optim.Optimizer) -> bool:
+    """Whether `optimizer` takes `found_inf`: fused Adam skips its step when that tensor is 1, the protocol
+    torch.amp.GradScaler uses, so a non-finite update leaves the weights as they were without a host sync."""
+    return all(g.get("fused", False) for g in getattr(optimizer, "param_groups", ()))
 
 
 def network_spec(net: NetworkConfig, obs_dim: int, act_dim: int) -> NetworkSpec:
@@ -89,21 +100,42 @@ class SACAgent:
     optimizer: torch.optim.Optimizer
     grad_clip: float
     loss_fn: object = None
+    # updates so far (a host count)
+    updates: int = 0
+    # device-side record of the losses, read only by raise_if_nonfinite: all finite so far; how many updates
+    # had finite losses before the first that had not; that update's (q, actor, alpha) losses
+    _finite: torch.Tensor = field(init=False, repr=False)
+    _finite_updates: torch.Tensor = field(init=False, repr=False)
+    _first_bad: torch.Tensor = field(init=False, repr=False)
+    # 1.0 from the first non-finite loss on: the fused optimiser's found_inf, so it skips every later step
+    _skip: torch.Tensor = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        device = self.loss.log_alpha.device
+        self._finite = torch.ones((), dtype=torch.bool, device=device)
+        self._finite_updates = torch.zeros((), dtype=torch.long, device=device)
+        self._first_bad = torch.zeros(3, device=device, dtype=self.loss.log_alpha.dtype)
+        self._skip = torch.zeros((), device=device)
 
     @property
     def policy(self) -> PolicyNet:
         return policy_net(self.actor)
 
     def update(self, batch: TensorDict) -> dict[str, torch.Tensor]:
-        """One SAC update (critic, actor, temperature, Polyak target); raises NonFiniteLoss on NaN."""
+        """One SAC update (critic, actor, temperature, Polyak target), without a host sync. From the first NaN or
+        infinite loss on, the optimiser skips its steps and raise_if_nonfinite raises NonFiniteLoss."""
         out = (self.loss if self.loss_fn is None else self.loss_fn)(batch)
         loss_q, loss_pi, loss_alpha = out["loss_qvalue"], out["loss_actor"], out["loss_alpha"]
         total = loss_q + loss_pi + loss_alpha
-        if not torch.isfinite(total):
-            raise NonFiniteLoss(
-                f"non-finite SAC loss (q={float(loss_q):.3g}, actor={float(loss_pi):.3g}, "
-                f"alpha={float(loss_alpha):.3g})"
-            )
+        losses = torch.stack([loss_q, loss_pi, loss_alpha]).detach()
+        # while all are finite, _first_bad follows the losses; it keeps those of the first non-finite update
+        torch.where(self._finite, losses, self._first_bad, out=self._first_bad)
+        self._finite &= torch.isfinite(losses).all()
+        self._finite_updates += self._finite
+        self.updates += 1
+        skips = _skips_steps_on_device(self.optimizer)
+        if not skips:  # an unfused optimiser cannot skip a step on the device: check on the host
+            self.raise_if_nonfinite()
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         if self.grad_clip > 0:
@@ -113,6 +145,9 @@ class SACAgent:
             nn.utils.clip_grad_norm_(
                 self.loss.qvalue_network_params.values(True, True), self.grad_clip, foreach=True
             )
+        if skips:
+            self._skip.copy_(~self._finite)
+            self.optimizer.found_inf = self._skip
         self.optimizer.step()
         self.target_updater.step()
         return {
@@ -122,6 +157,17 @@ class SACAgent:
             "alpha": out["alpha"].detach(),
             "entropy": out["entropy"].detach(),
         }
+
+    def raise_if_nonfinite(self) -> None:
+        """Raise NonFiniteLoss if any update so far had a NaN or infinite loss (one read of the device)."""
+        if bool(self._finite):
+            return
+        q, pi, alpha = self._first_bad.tolist()
+        bad = int(self._finite_updates) + 1
+        raise NonFiniteLoss(
+            f"non-finite SAC loss (q={q:.3g}, actor={pi:.3g}, alpha={alpha:.3g}) at update {bad}, found after "
+            f"update {self.updates}; the optimiser skipped the steps from update {bad} on"
+        )
 
     # --------------------------------------------------------------- carrying weights between phases
     def actor_state(self) -> dict[str, torch.Tensor]:
@@ -209,7 +255,9 @@ def make_agent(
 def make_replay_buffer(size: int, batch_size: int, device: torch.device) -> TensorDictReplayBuffer:
     """A fresh uniform replay buffer for one phase."""
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(size, device=device),
+        # compilable: the storage keeps its write cursor as a tensor (one process), where the default reads
+        # it back to the host (a device sync) at every extend
+        storage=LazyTensorStorage(size, device=device, compilable=True),
         sampler=RandomSampler(),
         batch_size=batch_size,
     )
