@@ -284,21 +284,28 @@ def sawyer_main(args) -> None:
                 _rate(lambda v=venv: v.step(v.action_space.sample()), n, s, r),
             )
             venv.close()
-    for n in sizes:
-        env = make_env("sawyer", METAWORLD_BEHAVIOR[task], num_envs=n, seed=0)
-        td = env.reset()
+    names = {
+        "mujoco": "selfexp MetaWorldEnv (Meta-World's envs in a loop)",
+        "batched": "selfexp BatchedMetaWorldEnv (robot.backend=batched)",
+    }
+    for backend, what in names.items():
+        for n in sizes:
+            env = make_env("sawyer", METAWORLD_BEHAVIOR[task], num_envs=n, seed=0, backend=backend)
+            td = env.reset()
 
-        def step(env=env):
-            nonlocal td
-            td = env.rand_action(td)
-            _, td = env.step_and_maybe_reset(td)
+            def step(env=env):
+                nonlocal td
+                td = env.rand_action(td)
+                _, td = env.step_and_maybe_reset(td)
 
-        add("selfexp MetaWorldEnv (Meta-World's envs in a loop)", n, _rate(step, n, s, r))
-        env.close()
+            add(what, n, _rate(step, n, s, r))
+            env.close()
     single_rate = rows[0]["env_steps_per_s"]
-    ours = {x["num_envs"]: x["env_steps_per_s"] for x in rows if x["what"].startswith("selfexp")}
-    rel = ", ".join(f"{n} worlds {v / single_rate:.2f}x" for n, v in ours.items())
-    print(f"\nrelative to one Meta-World env: {rel}")
+    print()
+    for what in names.values():
+        ours = {x["num_envs"]: x["env_steps_per_s"] for x in rows if x["what"] == what}
+        rel = ", ".join(f"{n} worlds {v / single_rate:.2f}x" for n, v in ours.items())
+        print(f"{what.split(' (')[0]} relative to one Meta-World env: {rel}")
     out = Path(args.out or "benchmarks/results/env_throughput_sawyer.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"robot": "sawyer", "task": task, "cpus": os.cpu_count(), "mujoco": mujoco.__version__,

@@ -102,14 +102,16 @@ class RobotConfig:
     # MuJoCo C and the GPU engines agree (they pick other contact tangent frames; docs/cluster.md)
     cone: str | None = None
     # physics engine: mujoco (MuJoCo C on CPU threads) or mjx (MuJoCo XLA on jax's device for `device`, the GPU's
-    # with device=cuda; needs the `gpu` extra, docs/gpu.md); the legged robots only
+    # with device=cuda; needs the `gpu` extra, docs/gpu.md); robot=sawyer: mujoco (Meta-World's own envs, one
+    # after the other) or batched (its task code batched in torch, physics on every allowed core; the same
+    # results, docs/metaworld.md)
     backend: str = "mujoco"
 
     def __post_init__(self) -> None:
         _require_choice("robot.name", self.name, TRAINABLE_ROBOTS)
         if self.cone is not None:
             _require_choice("robot.cone", self.cone, tuple(CONES))
-        check_backend("robot.backend", self.backend)
+        check_backend("robot.backend", self.backend, self.name)
         _require_range("robot.reset_noise_scale", self.reset_noise_scale, low=0)
 
 

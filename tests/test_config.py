@@ -36,7 +36,10 @@ def _options(group: str) -> list[str]:
     ],
 )
 def test_every_group_option_composes(override):
-    tc = _compose(override)
+    group, option = override.split("=")
+    # a robot profile is chosen as ${robot}_${profile}: it composes with its own robot
+    robot = [f"robot={option.split('_')[0]}"] if group == "robot_profile" else []
+    tc = _compose(*robot, override)
     assert isinstance(tc, TrainConfig)
 
 

@@ -16,6 +16,9 @@ profile:
   warmup_steps: 1000
   reference_steps: 200
   log_every: 20000
+robot:
+  # the task code batched in torch, the physics on every core (docs/metaworld.md): Meta-World's results, faster
+  backend: batched
 sac:
   actor_lr: 1.0e-3
   critic_lr: 1.0e-3

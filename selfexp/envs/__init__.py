@@ -11,8 +11,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from selfexp.envs.batched import BEHAVIOR_KEYS, ENV_KEYS, BatchedMujocoEnv, EnvConfig
+from selfexp.envs.batched import BEHAVIOR_KEYS, ENV_KEYS, BatchedMujocoEnv, EnvConfig, check_backend
 from selfexp.envs.metaworld import MetaWorldEnv
+from selfexp.envs.metaworld_batched import BatchedMetaWorldEnv
 from selfexp.envs.mjx_backend import MjxBatchedEnv
 from selfexp.envs.rewards import BEHAVIORS, TERMS, BehaviorConfig, behavior
 from selfexp.robots import METAWORLD_TASKS, TRAINABLE_ROBOTS
@@ -20,6 +21,7 @@ from selfexp.robots import METAWORLD_TASKS, TRAINABLE_ROBOTS
 __all__ = [
     "BEHAVIORS",
     "TERMS",
+    "BatchedMetaWorldEnv",
     "BatchedMujocoEnv",
     "BehaviorConfig",
     "EnvConfig",
@@ -84,14 +86,16 @@ def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: d
         "substeps": None,
         "target_distance": None,
         "cone": None,
-        "backend": "mujoco",
     }
     for key, allowed in refused.items():
         if key in env_kw and env_kw[key] != allowed:
             ok = "it is Meta-World's" if allowed is None else f"only {allowed}"
             raise ValueError(f"robot 'sawyer': {key}={env_kw[key]!r} is not an option ({ok})")
+    backend = env_kw.get("backend", "mujoco")
+    check_backend("backend", backend, "sawyer")
     used = {k: v for k, v in env_kw.items() if k in ("max_episode_steps", "device")}
-    return MetaWorldEnv(beh.metaworld_task, num_envs=num_envs, seed=seed, **used)
+    cls = BatchedMetaWorldEnv if backend == "batched" else MetaWorldEnv
+    return cls(beh.metaworld_task, num_envs=num_envs, seed=seed, **used)
 
 
 @torch.no_grad()

@@ -28,12 +28,17 @@ from selfexp.robots import CONES, TRAINABLE_ROBOTS, RobotModel, compile_model, r
 
 # physics engines of the legged robots' env (EnvConfig.backend)
 BACKENDS = ("mujoco", "mjx")
+# the arm's envs (robot=sawyer): Meta-World's own, one after the other, or its task code batched in torch
+# (selfexp.envs.metaworld_batched, the same results)
+ARM_BACKENDS = ("mujoco", "batched")
 
 
-def check_backend(key: str, backend: str) -> None:
+def check_backend(key: str, backend: str, robot: str | None = None) -> None:
     """A one-line error for an unknown physics backend, or for `mjx` where jax and mujoco-mjx are not installed."""
-    if backend not in BACKENDS:
-        raise ValueError(f"{key}={backend!r}: choose one of {', '.join(BACKENDS)}")
+    allowed = ARM_BACKENDS if robot == "sawyer" else BACKENDS
+    if backend not in allowed:
+        which = "robot 'sawyer' takes" if robot == "sawyer" else "the legged robots take"
+        raise ValueError(f"{key}={backend!r}: {which} one of {', '.join(allowed)}")
     if backend == "mjx":
         missing = [m for m in ("jax", "mujoco.mjx") if importlib.util.find_spec(m) is None]
         if missing:

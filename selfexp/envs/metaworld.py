@@ -80,7 +80,7 @@ class MetaWorldEnv(EnvBase):
         self.max_episode_steps = max_episode_steps
         self.control_dt = CONTROL_DT
         mt1 = task_benchmark(task, seed)
-        self._worlds = [task_world(mt1, task, world_seed(seed, i)) for i in range(n)]
+        self._worlds = [task_world(mt1, task, world_seed(seed, i)) for i in self._own_worlds(n)]
         self.robot = SawyerArm.from_model(self._worlds[0].model)
         self._steps = np.zeros(n, dtype=np.int64)
         self._episode_success = np.zeros(n, dtype=bool)
@@ -132,11 +132,9 @@ class MetaWorldEnv(EnvBase):
             idx = tensordict.get("_reset").reshape(n).cpu().numpy().nonzero()[0]
         else:
             idx = np.arange(n)
-        for i in idx:
-            obs, _ = self._worlds[i].reset()
-            self._obs[i] = obs
-            self._steps[i] = 0
-            self._episode_success[i] = False
+        self._reset_worlds([int(i) for i in idx])
+        self._steps[idx] = 0
+        self._episode_success[idx] = False
         zeros = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         terms = {k: torch.zeros(n, 1, device=self.device) for k in ("metaworld", *INFO_TERMS)}
         return self._td(
@@ -153,9 +151,18 @@ class MetaWorldEnv(EnvBase):
             }
         )
 
-    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+    def _own_worlds(self, n: int) -> range:
+        """The worlds this process builds Meta-World envs for (all of them here)."""
+        return range(n)
+
+    def _reset_worlds(self, idx: list[int]) -> None:
+        """Meta-World's own resets of the worlds `idx` (new placements from their generators)."""
+        for i in idx:
+            self._obs[i], _ = self._worlds[i].reset()
+
+    def _checked_action(self, action: torch.Tensor) -> np.ndarray:
+        """The action as Meta-World receives it (float32, clipped to [-1, 1]), or a one-line error."""
         n = self.num_envs
-        action = tensordict.get("action")
         if tuple(action.shape) != (n, 4):
             raise ValueError(
                 f"action has shape {tuple(action.shape)}, but robot 'sawyer' with num_envs={n} takes actions "
@@ -167,7 +174,11 @@ class MetaWorldEnv(EnvBase):
             raise ValueError(
                 f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}"
             )
-        a = np.clip(a, -1.0, 1.0)
+        return np.clip(a, -1.0, 1.0)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n = self.num_envs
+        a = self._checked_action(tensordict.get("action"))
         reward = np.zeros(n, dtype=np.float32)
         success = np.zeros(n, dtype=bool)
         info_terms = np.zeros((len(INFO_TERMS), n), dtype=np.float32)
@@ -177,13 +188,18 @@ class MetaWorldEnv(EnvBase):
             reward[i] = r
             success[i] = bool(info["success"])
             info_terms[:, i] = [float(info[k]) for k in INFO_TERMS]
+        return self._step_out(reward, success, info_terms)
+
+    def _step_out(self, reward: np.ndarray, success: np.ndarray, info_terms: np.ndarray) -> TensorDictBase:
+        """The step's tensordict from this step's rewards (N,), success flags (N,) and info terms
+        (len(INFO_TERMS), N), with self._obs already holding the observations; counts the step."""
+        n, dev = self.num_envs, self.device
         self._steps += 1
         self._episode_success |= success
-        truncated = torch.from_numpy(self._steps >= self.max_episode_steps)[:, None].to(self.device)
-        dev = self.device
-        reward_t = torch.from_numpy(reward)[:, None].to(dev)
-        terms = {"metaworld": reward_t, **{k: torch.from_numpy(v)[:, None].to(dev) for k, v in zip(
-            INFO_TERMS, info_terms, strict=True)}}  # fmt: skip
+        truncated = torch.from_numpy(self._steps >= self.max_episode_steps)[:, None].to(dev)
+        reward_t = torch.from_numpy(np.asarray(reward, dtype=np.float32))[:, None].to(dev)
+        terms = {"metaworld": reward_t, **{k: torch.from_numpy(np.asarray(v, dtype=np.float32))[:, None].to(dev)
+                                           for k, v in zip(INFO_TERMS, info_terms, strict=True)}}  # fmt: skip
         return self._td(
             {
                 "observation": torch.from_numpy(self._obs.copy()).to(dev),
@@ -219,3 +235,7 @@ class MetaWorldEnv(EnvBase):
     def physics_threads(self) -> int:
         """Worlds step one after the other on the calling thread."""
         return 1
+
+    def limit_physics_threads(self, k: int) -> None:
+        """Nothing to limit: the worlds step on the calling thread (the batched env's slices of worlds are fixed
+        for its life; sharing cores with other processes slows them, it never changes their results)."""
