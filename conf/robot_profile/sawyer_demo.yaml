@@ -2,15 +2,15 @@
 # The arm at the demo profile (selected by train.yaml as ${robot}_${profile}): one cw_triA cycle on a 2-core CPU
 # in minutes, each task a fixed budget (no plateau stop) judged on Meta-World's success; Continual World's SAC
 # settings where they fit a demo (learning rates 1e-3, Polyak 0.995, 200-step episodes). The 4 x 256 networks
-# make the SAC update the cost: ~36 updates/s at batch 128 on one thread of a loaded 2-core VM
-# (docs/metaworld.md), so a task gets 20k transitions and 5k updates.
+# make the SAC update the cost (docs/metaworld.md), so a task gets 24k transitions and 12k updates: faucet_close
+# alone from scratch first succeeds there (docs/metaworld.md; 20k transitions with 5k updates never did).
 profile:
   cycles: 1
   num_envs: 8
   max_episode_steps: 200
-  # 25 vector steps of 8 worlds per collector batch, then 50 updates: 0.25 updates per transition
+  # 25 vector steps of 8 worlds per collector batch, then 100 updates: 0.5 updates per transition
   steps_per_batch: 25
-  updates_per_step: 2.0
+  updates_per_step: 4.0
   batch_size: 128
   buffer_size: 100000
   warmup_steps: 2000
@@ -27,9 +27,9 @@ sac:
   alpha_lr: 1.0e-3
   target_tau: 0.005
 plateau:
-  # 20k transitions (100 episodes) per task: min_steps = max_steps, so every phase runs its whole budget
-  min_steps: 20000
-  max_steps: 20000
+  # 24k transitions (120 episodes) per task: min_steps = max_steps, so every phase runs its whole budget
+  min_steps: 24000
+  max_steps: 24000
   window_episodes: 16
   pass_metric: success
   # a random policy succeeds in none of its episodes on the three tasks (docs/metaworld.md)
