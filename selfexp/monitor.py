@@ -85,7 +85,7 @@ def analyse_pair(run_dir: str | os.PathLike, source: str, target: str, settings:
     start = time.perf_counter()
     run = Path(run_dir)
     manifest = rundir.read_manifest(run)
-    by_name = {c.name: c for c in rundir.checkpoints(run)}
+    by_name = {c.name: c for c in rundir.checkpoints(run, status=rundir.CARRIED)}
     pair = [by_name[source], by_name[target]]
     info = RunInfo(
         path=run, manifest=manifest, train_config={}, condition=condition_of(manifest), checkpoints=pair
@@ -195,7 +195,7 @@ class SelfMonitor:
         if not self.active:
             return
         try:
-            ckpts = rundir.checkpoints(self.run_dir)
+            ckpts = rundir.checkpoints(self.run_dir, status=rundir.CARRIED)
             for src, tgt in zip(ckpts, ckpts[1:], strict=False):
                 key = (src.name, tgt.name)
                 if key in self._done or key in self._futures:

@@ -59,6 +59,10 @@ REFERENCE_FILE = "reference.npz"
 # phase / attempt statuses
 SUCCESS = "success"
 FAILED = "failed"
+# checkpoints(status=CARRIED): the phases whose weights the run carried on, passed or accepted below the threshold
+# (plateau.on_fail=accept, the arm's fixed-budget phases as in Continual World): the networks the analysis follows
+CARRIED = "carried"
+ACCEPTED_FAILED = "accepted_failed"
 
 
 class RunDirError(ValueError):
@@ -321,14 +325,19 @@ def clean_partial(run: str | os.PathLike) -> None:
 
 
 def checkpoints(run: str | os.PathLike, *, status: str | None = SUCCESS) -> list[Checkpoint]:
-    """The run's accepted checkpoints in training order (status=None lists every attempt)."""
+    """The run's accepted checkpoints in training order (status=None lists every attempt; status=CARRIED adds the
+    phases accepted below their threshold, whose weights carried on)."""
     run = Path(run)
     manifest = read_manifest(run)
     out: list[Checkpoint] = []
     for phase in manifest["phases"]:
+        if status == CARRIED:
+            wanted = phase["status"] == SUCCESS or phase.get("outcome") == ACCEPTED_FAILED
+        else:
+            wanted = phase["status"] == status
         if status is None:
             attempts = phase["attempts"]
-        elif phase["status"] != status or phase.get("checkpoint") is None:
+        elif not wanted or phase.get("checkpoint") is None:
             continue
         else:
             attempts = [a for a in phase["attempts"] if a["checkpoint"] == phase["checkpoint"]]

@@ -80,8 +80,24 @@ def test_runs_of_different_layer_sizes_are_refused(tmp_path):
 
 def test_a_run_with_fewer_than_two_successful_checkpoints_is_refused(tmp_path):
     run = small_run(tmp_path / "short", behaviors=("walk", "wiggle"), failed_phases=(1,))
-    with pytest.raises(AnalysisError, match="1 successful checkpoint.*at least two"):
+    with pytest.raises(AnalysisError, match="1 carried-on checkpoint.*at least two"):
         discover([str(run)], tmp_path)
+
+
+def test_phases_accepted_below_their_threshold_are_analysed_as_the_weights_the_run_carried_on(tmp_path):
+    """The arm's fixed-budget phases (plateau.on_fail=accept) end accepted_failed and hand their weights on, as in
+    Continual World: the analysis and the monitor follow those networks too; reverted phases stay out."""
+    from selfexp import rundir
+
+    run = small_run(tmp_path / "arm", behaviors=("walk", "wiggle", "bob"), failed_phases=(2,))
+    m = rundir.read_manifest(run)
+    m["phases"][1].update(status=rundir.FAILED, outcome=rundir.ACCEPTED_FAILED)
+    rundir.write_manifest(run, m)
+    (info,) = discover([str(run)], tmp_path)
+    assert [c.index for c in info.checkpoints] == [0, 1]
+    assert [c.index for c in rundir.checkpoints(run, status=rundir.CARRIED)] == [0, 1]
+    # transfers and hardware tapes still take passed phases only
+    assert [c.index for c in rundir.checkpoints(run)] == [0]
 
 
 def test_a_corrupt_actor_is_named_in_the_error(tmp_path):

@@ -154,12 +154,12 @@ def load_run(path: Path) -> RunInfo:
         log.warning(f"{path} is still being written ({writer}); analysing what is finished so far")
     try:
         manifest = rundir.read_manifest(path)
-        ckpts = rundir.checkpoints(path)
+        ckpts = rundir.checkpoints(path, status=rundir.CARRIED)
     except (rundir.RunDirError, ValueError, FileNotFoundError, KeyError) as exc:
         raise AnalysisError(f"{path}: unreadable run directory ({exc})") from None
     if len(ckpts) < 2:
         raise AnalysisError(
-            f"{path}: has {len(ckpts)} successful checkpoint(s); the analysis needs at least two "
+            f"{path}: has {len(ckpts)} carried-on checkpoint(s); the analysis needs at least two "
             "(train longer, or leave this run out of runs=[...])"
         )
     return RunInfo(

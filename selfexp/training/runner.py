@@ -518,7 +518,7 @@ class CurriculumRunner:
             status, outcome, checkpoint = rundir.SUCCESS, "success", last["checkpoint"]
             self.accept(manifest, checkpoint)
         elif c.plateau.on_fail == "accept":
-            status, outcome, checkpoint = rundir.FAILED, "accepted_failed", last["checkpoint"]
+            status, outcome, checkpoint = rundir.FAILED, rundir.ACCEPTED_FAILED, last["checkpoint"]
             self.accept(manifest, checkpoint)
         else:
             status, outcome, checkpoint = rundir.FAILED, "reverted", None
