@@ -43,7 +43,7 @@ def _step(env, td, action):
 
 
 def test_backend_choices_and_a_missing_package_are_one_line(monkeypatch):
-    with pytest.raises(ValueError, match=r"^backend='warp': choose one of mujoco, mjx$"):
+    with pytest.raises(ValueError, match=r"^backend='warp': the legged robots take one of mujoco, mjx$"):
         EnvConfig(backend="warp")
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None)
     with pytest.raises(ValueError, match=r"pip install -e \"\.\[gpu\]\"") as err:
@@ -56,7 +56,7 @@ def test_backend_choices_and_a_missing_package_are_one_line(monkeypatch):
 
 
 def test_the_arm_refuses_another_backend():
-    with pytest.raises(ValueError, match=r"robot 'sawyer': backend='mjx' is not an option \(only mujoco\)"):
+    with pytest.raises(ValueError, match=r"^backend='mjx': robot 'sawyer' takes one of mujoco, batched$"):
         make_env("sawyer", "hammer", backend="mjx")
 
 
