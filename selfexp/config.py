@@ -401,12 +401,20 @@ class TransferConfig:
     # source checkpoints from this cycle on (as numbered in the manifest, from 0); null = 30 % of the source
     # run's cycles rounded up, at most its last cycle (the authors' c015 of 50; the demo's cycle 1 of 2)
     min_source_cycle: int | None = None
+    # source checkpoints up to this cycle (inclusive); null = the source run's last, e.g. 3 with min_source_cycle=0
+    # for the early cycles beside the late ones
+    max_source_cycle: int | None = None
 
     def __post_init__(self) -> None:
         if self.family is not None:
             _require_choice("transfer.family", self.family, TRANSFER_FAMILIES)
         if self.min_source_cycle is not None and self.min_source_cycle < 0:
             raise ValueError(f"transfer.min_source_cycle={self.min_source_cycle}: must be >= 0 or null")
+        if self.max_source_cycle is not None and self.max_source_cycle < (self.min_source_cycle or 0):
+            raise ValueError(
+                f"transfer.max_source_cycle={self.max_source_cycle}: must be >= transfer.min_source_cycle "
+                f"({self.min_source_cycle or 0}) or null"
+            )
 
 
 @dataclass

@@ -264,6 +264,10 @@ def test_transfer_refusals_are_one_line_and_write_nothing(smoke_run, tmp_path):
         ([f"source={smoke_run}", "intervention.tau=0.0001"], "has no task units at intervention.tau=0.0001"),
         ([f"source={smoke_run}", "transfer.targets=[hammer]"], "robot quadruped has no behaviour 'hammer'"),
         ([f"source={tmp_path}"], "not a run directory (no manifest.json) nor a checkpoint folder"),
+        (
+            [f"source={smoke_run}", "transfer.min_source_cycle=1", "transfer.max_source_cycle=0"],
+            "transfer.max_source_cycle=0: must be >= transfer.min_source_cycle (1)",
+        ),
     ]
     for args, message in cases:
         runs = tmp_path / "runs"
@@ -273,6 +277,21 @@ def test_transfer_refusals_are_one_line_and_write_nothing(smoke_run, tmp_path):
         assert proc.returncode != 0 and message in out, out
         assert "Traceback" not in out and len([line for line in out.splitlines() if "selfexp:" in line]) == 1
         assert not list(runs.rglob("manifest.json")) if runs.exists() else True
+
+
+@pytest.mark.slow
+def test_the_source_cycles_are_a_window(smoke_run):
+    """Early-cycle sources beside late ones: transfer.min_source_cycle and max_source_cycle bound the cycles."""
+    from selfexp.training.transfer import _source
+
+    cycles = {c.cycle for c in rundir.checkpoints(smoke_run)}
+    assert cycles == {0, 1}
+    for lo, hi, want in ((0, 0, {0}), (1, None, {1}), (0, None, {0, 1})):
+        overrides = [f"source={smoke_run}", f"transfer.min_source_cycle={lo}"]
+        if hi is not None:
+            overrides.append(f"transfer.max_source_cycle={hi}")
+        _, _, ckpts = _source(_compose("+experiment=freeze", *overrides))
+        assert {c.cycle for c in ckpts} == want
 
 
 def _compose(*overrides: str, hydra: bool = False):

@@ -14,9 +14,10 @@ import yaml
 
 from selfexp import continual_world, dashboard, interrupt
 from selfexp.analysis import figures as F
+from selfexp.analysis import robustness as R
 from selfexp.analysis import transfer
 from selfexp.analysis.comparison import compare_conditions, table_rows, terminal_summary
-from selfexp.analysis.config import AnalysisConfig, validate
+from selfexp.analysis.config import STATE_POOLS, AnalysisConfig, VariantConfig, validate
 from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover, resolve_runs
 from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.pipeline import (
@@ -44,8 +45,8 @@ STATS_SCHEMA = "selfexp-analysis/1"
 
 CAPTIONS = {
     "comparison_cycles": "Continual and every control together: self persistence, task persistence and self size "
-    "across cycles per hidden layer; line = median across runs of each run's per-cycle mean, band = IQR across runs "
-    "(paper Fig. 4 with the S2 baselines).",
+    "across cycles per hidden layer (paper Fig. 4 with the S2 baselines), and Δ = C_task − C_self by the source cycle "
+    "of its transition; line = median across runs of each run's per-cycle mean, band = IQR across runs.",
     "comparison_delta": "Δ = C_task - C_self per condition: one dot per run (its mean over post-stabilisation "
     "transitions), square = mean of the runs with its confidence interval; runs are the independent units.",
     "fig2_alluvial": "Matched neuron families between successive policies, grouped by source and target subnetwork; "
@@ -195,7 +196,7 @@ def render_figures(
     orders = display_orders(structure, labels, tau)
     figs = {
         "comparison_cycles": F.fig_comparison(
-            structure, ckpt_rows, comparison["conditions"], min_source_cycle
+            structure, ckpt_rows, trans_rows, comparison["conditions"], min_source_cycle
         ),
         "comparison_delta": F.fig_comparison_delta(comparison),
         "fig2_alluvial": F.fig_alluvial(structure, labels, min_source_cycle),
@@ -223,8 +224,23 @@ def default_min_source_cycle(structure) -> int:
     return int(0.3 * cycles)
 
 
-def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
-    """Analyse the configured runs and write tables, stats.json, figures and report.html to `output_dir`."""
+def robustness_pools(runs: list[RunInfo], pool_runs: list[RunInfo]) -> list[str]:
+    """The pool choices that apply to these runs: `continual` needs a continual run, `named` named runs."""
+    return [
+        p
+        for p in STATE_POOLS
+        if (p != "continual" or any(r.condition == CONTINUAL for r in runs)) and (p != "named" or pool_runs)
+    ]
+
+
+def run_analysis(
+    cfg: AnalysisConfig, output_dir: str | Path, variants: list[VariantConfig] | None = None
+) -> AnalysisResult:
+    """Analyse the configured runs and write tables, stats.json, figures and report.html to `output_dir`.
+
+    `variants` are the variants the robustness table compares (the app passes every conf/variant/ preset);
+    without them it compares the job's own variant only.
+    """
     validate(cfg)
     out = Path(output_dir)
     timer = StageTimer()
@@ -234,18 +250,25 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         return run_transfer_analysis(cfg, paths, out, timer)
     with timer.stage("discovery"):
         runs = discover(list(cfg.runs), cfg.runs_root)
-    structure = compute_structure(
-        runs,
-        layers=cfg.layers,
-        num_states=cfg.num_states,
-        seed=cfg.seed,
-        min_std=cfg.min_std,
-        two_neighbour=cfg.variant.checkpoint_matching == "two_neighbour",
-        require_behavior_change=cfg.require_behavior_change,
-        device=cfg.device,
-        timer=timer,
-        progress=cfg.progress,
-    )
+        pool_runs = discover(list(cfg.state_pool_runs), cfg.runs_root) if cfg.state_pool_runs else []
+
+    def structure_for(pool: str) -> Structure:
+        return compute_structure(
+            runs,
+            layers=cfg.layers,
+            num_states=cfg.num_states,
+            seed=cfg.seed,
+            min_std=cfg.min_std,
+            two_neighbour=cfg.variant.checkpoint_matching == "two_neighbour",
+            require_behavior_change=cfg.require_behavior_change,
+            device=cfg.device,
+            timer=timer,
+            progress=cfg.progress,
+            state_pool=pool,
+            pool_runs=pool_runs,
+        )
+
+    structure = structure_for(cfg.state_pool)
     if cfg.min_source_cycle is None:
         cfg = replace(cfg, min_source_cycle=default_min_source_cycle(structure))
     scopes = scopes_of(structure)
@@ -292,6 +315,19 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
             level=cfg.comparison_level,
         )
         forward = forward_transfer_of(runs)
+    robust: list[dict] = []
+    if cfg.robustness:
+        with timer.stage("robustness"):
+            robust = R.robustness_rows(
+                runs,
+                lambda pool: structure if pool == cfg.state_pool else structure_for(pool),
+                pools=robustness_pools(runs, pool_runs),
+                variants=variants or [cfg.variant],
+                taus=sorted({round(float(t), 6) for t in [*cfg.robustness_taus, cfg.tau]}),
+                scopes=scopes,
+                min_source_cycle=cfg.min_source_cycle,
+                level=cfg.comparison_level,
+            )
     with timer.stage("figures"):
         figures = render_figures(
             structure,
@@ -314,7 +350,12 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         "robot": runs[0].robot,
         "layers": structure.layer_names,
         "num_states": structure.num_states,
-        "state_pool": structure.pool_size,
+        "state_pool": {
+            "choice": structure.state_pool,
+            "runs": structure.pool_runs,
+            "size": structure.pool_size,
+            "sizes": structure.pool_sizes,
+        },
         "sampled_with_replacement": structure.sampled_with_replacement,
         "min_source_cycle": cfg.min_source_cycle,
         "seed": cfg.seed,
@@ -324,15 +365,21 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         "main": main["stats"],
         "by_tau": by_tau,
         "tau_summary": tau_rows,
+        **({"robustness": {"rows": robust, "counts": R.verdict_counts(robust)}} if cfg.robustness else {}),
     }
     config_yaml = yaml.safe_dump(asdict(cfg), sort_keys=False)
     with timer.stage("report"):
         stats["timing_s"] = dict(timer.seconds)
-        html_text = _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer)
+        html_text = _report_html(
+            cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer, robust
+        )
 
     interrupt.check()  # a Ctrl-C that arrived during the figures stops here, before anything is written
     with timer.stage("write"):
-        files = _write_outputs(out, stats, all_ckpt_rows, all_trans_rows, tau_rows, figures, html_text)
+        tables = {CHECKPOINT_TABLE: all_ckpt_rows, TRANSITION_TABLE: all_trans_rows, TAU_TABLE: tau_rows}
+        if cfg.robustness:
+            tables[R.ROBUSTNESS_TABLE] = robust
+        files = _write_outputs(out, stats, tables, figures, html_text)
     with timer.stage("dashboard"):
         _log_dashboard(cfg, out, stats, main, tau_rows, figures, timer)
     stats["timing_s"] = dict(timer.seconds)
@@ -343,7 +390,7 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         files=files,
         timing=dict(timer.seconds),
         summary="\n".join(
-            [terminal_summary(comparison)]
+            [terminal_summary(comparison), *R.summary_lines(robust)]
             + [
                 f"{label}: {line}"
                 for label, ft in (forward or {}).items()
@@ -384,14 +431,14 @@ def run_transfer_analysis(
     )
 
 
-def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer) -> str:
+def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_yaml, timer, robust) -> str:
     intro = [
         f"Robot {stats['robot']}; {len(runs)} run(s) "
         f"({sum(r.condition == CONTINUAL for r in runs)} continual, {sum(r.condition == CONTROL for r in runs)} control); "
         f"{len(structure.checkpoints)} successful checkpoints; layers {', '.join(structure.layer_names)}.",
         f"τ = {cfg.tau:g}; variant {cfg.variant.name}: subnetworks on the {cfg.variant.subnetwork_side} checkpoint of "
         f"each transition, {cfg.variant.checkpoint_matching.replace('_', '-')} matching for per-checkpoint persistence.",
-        f"T = {structure.num_states} shared states sampled (seed {cfg.seed}) from a pool of {structure.pool_size}; "
+        f"T = {structure.num_states} shared states sampled (seed {cfg.seed}) from {pool_text(structure)}; "
         f"statistics over transitions with source cycle ≥ {cfg.min_source_cycle}.",
     ]
     if structure.sampled_with_replacement:
@@ -425,6 +472,15 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
             html_table(FT_COLUMNS, ft_rows)
             if ft_rows
             else "<p>No continual run to compute forward transfer for.</p>",
+        ]
+    if robust:
+        lead += [
+            "<h2>Robustness: the run-level verdicts under every state pool, variant and τ</h2>",
+            "<p>Each row repeats the continual − control test above with one choice changed: the state pool "
+            "(<code>all</code> analysed runs' reference episodes, each run its <code>own</code>, the "
+            "<code>continual</code> runs' only as in the authors' notebooks), the variant (which checkpoint of a "
+            "transition defines self and task) and τ. " + "; ".join(R.summary_lines(robust)) + ".</p>",
+            html_table(list(robust[0]), robust, cfg.report_max_rows),
         ]
     ckpt_cols = list(main["ckpt_rows"][0]) if main["ckpt_rows"] else []
     trans_cols = list(main["trans_rows"][0]) if main["trans_rows"] else []
@@ -468,9 +524,19 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
     )
 
 
-def _write_outputs(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text) -> list[Path]:
+def pool_text(structure: Structure) -> str:
+    """Where the states came from, for the report's first lines."""
+    n = len(structure.pool_runs)
+    runs = ", ".join(structure.pool_runs) if n <= 6 else f"{n} runs"
+    if structure.state_pool == "own":
+        sizes = sorted(structure.pool_sizes.values())
+        return f"each run's own reference episodes (pools of {sizes[0]} to {sizes[-1]} states)"
+    return f"a pool of {structure.pool_size} states (state_pool={structure.state_pool}: {runs})"
+
+
+def _write_outputs(out, stats, tables, figures, html_text) -> list[Path]:
     try:
-        return _write_files(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text)
+        return _write_files(out, stats, tables, figures, html_text)
     except OSError as exc:
         raise AnalysisError(
             f"cannot write the analysis outputs to {out} ({exc.strerror or exc}); "
@@ -478,13 +544,11 @@ def _write_outputs(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_te
         ) from None
 
 
-def _write_files(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text) -> list[Path]:
+def _write_files(out, stats, tables, figures, html_text) -> list[Path]:
     mark_output_dir(out)
     files = []
     for name, data in [
-        (CHECKPOINT_TABLE, csv_bytes(ckpt_rows)),
-        (TRANSITION_TABLE, csv_bytes(trans_rows)),
-        (TAU_TABLE, csv_bytes(tau_rows)),
+        *[(name, csv_bytes(rows)) for name, rows in tables.items()],
         *[(f"{FIGURES_DIR}/{f.name}.png", f.png) for f in figures],
     ]:
         atomic_write_bytes(out / name, data)

@@ -16,7 +16,7 @@ from selfexp import interrupt
 from selfexp.analysis.app import REPORT_FILE, run_analysis
 from selfexp.analysis.config import AnalysisConfig
 from selfexp.analysis.errors import AnalysisError
-from selfexp.analysis.study import apply_study
+from selfexp.analysis.study import apply_study, load_variants
 from selfexp.rundir import RunDirError
 
 log = logging.getLogger("selfexp.analysis")
@@ -65,7 +65,7 @@ def run_job(cfg: DictConfig, output_dir: str, conf_dir: str, overrides: list[str
         acfg = apply_study(to_analysis_config(cfg), conf_dir, overridden_keys(overrides))
         # the first Ctrl-C stops at the next checkpoint, the second at once (selfexp.interrupt)
         with interrupt.stop_at_safe_points(then_exit=True):
-            result = run_analysis(acfg, out)
+            result = run_analysis(acfg, out, load_variants(conf_dir) if acfg.robustness else None)
     except (AnalysisError, RunDirError) as exc:
         remove_unwritten_output(out, runs_root, f"{job_name}.log")
         raise SystemExit(f"analysis: {exc}") from None

@@ -19,6 +19,10 @@ from selfexp.analysis.discovery import CONTINUAL, RunInfo
 from selfexp.analysis.pipeline import ALL_LAYERS
 
 RUN_METRICS = ("delta", "self_size", "task_size", "self_persistence", "task_persistence")
+# the power a study should have to detect the observed difference (the usual 80 %), at the verdicts' level
+TARGET_POWER = 0.8
+# beyond this many runs per condition the estimate is reported as not reachable (NaN)
+POWER_CAP = 100_000
 
 
 def conditions_of(runs: Sequence[RunInfo]) -> dict[str, str]:
@@ -91,6 +95,39 @@ def condition_summary(values: list[float], level: float) -> dict:
     return out
 
 
+def power_two_sample(d: float, n: int, alpha: float) -> float:
+    """Power of the two-sided two-sample t-test with n runs per condition at standardised difference d."""
+    df = 2 * n - 2
+    nc = d * math.sqrt(n / 2)
+    crit = sps.t.ppf(1 - alpha / 2, df)
+    power = float(sps.nct.sf(crit, df, nc) + sps.nct.cdf(-crit, df, nc))
+    if math.isfinite(power):
+        return power
+    # SciPy's noncentral t gives NaN far in its tails (large n); the normal limit is exact enough there
+    z = sps.norm.ppf(1 - alpha / 2)
+    return float(sps.norm.sf(z - nc) + sps.norm.cdf(-z - nc))
+
+
+def runs_for_power(diff: float, sd_a: float, sd_b: float, alpha: float, power: float = TARGET_POWER) -> float:
+    """Runs per condition the difference `diff` needs for `power`, given the measured run-to-run spreads.
+
+    The standardised difference uses the root mean square of the two conditions' sds; the count is the
+    smallest n (equal in both conditions) whose two-sided t-test at `alpha` reaches `power`. NaN when the spread
+    or the difference is zero or unknown, or when more than POWER_CAP runs would be needed.
+    """
+    sd = math.sqrt((sd_a**2 + sd_b**2) / 2) if math.isfinite(sd_a) and math.isfinite(sd_b) else math.nan
+    if not (math.isfinite(diff) and math.isfinite(sd)) or sd == 0 or diff == 0:
+        return math.nan
+    d = abs(diff) / sd
+    if power_two_sample(d, POWER_CAP, alpha) < power:
+        return math.nan
+    lo, hi = 2, POWER_CAP
+    while lo < hi:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if power_two_sample(d, mid, alpha) >= power else (mid + 1, hi)
+    return float(lo)
+
+
 def welch_runs(a: Sequence[float], b: Sequence[float], level: float) -> dict:
     """Welch's two-sided t-test of mean(a) - mean(b) on run means, with its `level` confidence interval."""
     x = np.asarray([v for v in a if math.isfinite(v)], dtype=np.float64)
@@ -100,6 +137,8 @@ def welch_runs(a: Sequence[float], b: Sequence[float], level: float) -> dict:
     if x.size < 2 or y.size < 2:
         return {**out, **nan, "diff": float(x.mean() - y.mean()) if x.size and y.size else math.nan}
     diff = float(x.mean() - y.mean())
+    sd_a, sd_b = float(x.std(ddof=1)), float(y.std(ddof=1))
+    out |= {"sd_a": sd_a, "sd_b": sd_b, "runs_for_power": runs_for_power(diff, sd_a, sd_b, 1 - level)}
     if np.ptp(x) == 0 and np.ptp(y) == 0:  # every run of each condition has the same value: no spread to test
         return {**out, **nan, "diff": diff}
     res = sps.ttest_ind(x, y, equal_var=False)
@@ -181,13 +220,14 @@ def compare_conditions(
 
 
 def per_cycle_bands(
-    ckpt_rows: Sequence[dict], curriculum: str, layer: str, metric: str
+    rows: Sequence[dict], curriculum: str, layer: str, metric: str, cycle_key: str = "cycle"
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Cycles and the median, 25th and 75th percentile across runs of each run's per-cycle mean of `metric`."""
+    """Cycles and the median, 25th and 75th percentile across runs of each run's per-cycle mean of `metric`
+    (checkpoint rows by `cycle`, or transition rows by `source_cycle`)."""
     by_run: dict[tuple[str, int], list[float]] = defaultdict(list)
-    for r in ckpt_rows:
+    for r in rows:
         if r["curriculum"] == curriculum and r["layer"] == layer and math.isfinite(float(r[metric])):
-            by_run[(r["run"], int(r["cycle"]))].append(float(r[metric]))
+            by_run[(r["run"], int(r[cycle_key]))].append(float(r[metric]))
     by_cycle: dict[int, list[float]] = defaultdict(list)
     for (_, cycle), vals in by_run.items():
         by_cycle[cycle].append(float(np.mean(vals)))
@@ -230,6 +270,7 @@ def table_rows(comparison: dict) -> tuple[list[dict], list[dict]]:
                     "Welch t": t["t"],
                     "df": t["df"],
                     "p (two-sided)": t["p"],
+                    f"runs for {100 * TARGET_POWER:g}% power": t.get("runs_for_power", math.nan),
                 }
             )
     return cond_rows, test_rows

@@ -17,6 +17,10 @@ from selfexp.dashboard import LoggerConfig
 
 SUBNETWORK_SIDES = ("target", "source")
 CHECKPOINT_MATCHINGS = ("one_sided", "two_neighbour")
+# where the shared reference states come from: the union of every analysed run's reference episodes, each run
+# its own, the continual runs' only (the authors' notebooks analysed the controls on the continual pool too), or
+# the runs named in `state_pool_runs`
+STATE_POOLS = ("all", "own", "continual", "named")
 
 
 @dataclass
@@ -66,6 +70,16 @@ class AnalysisConfig:
     layers: list[int] | None = None
     # number of shared reference states T sampled from the pooled reference episodes
     num_states: int = 50_000
+    # which runs' reference episodes form the pool the T states are drawn from (STATE_POOLS): `all` analysed runs,
+    # each run its `own`, the `continual` runs only (the notebooks' choice), or the `named` runs of state_pool_runs
+    state_pool: str = "all"
+    # with state_pool=named: run directories or sweep folders whose reference episodes form the pool
+    state_pool_runs: list[str] = field(default_factory=list)
+    # also compute the run-level verdicts under every pool choice, both variants and robustness_taus (a study's
+    # analysis turns it on); the report and stats.json gain the table
+    robustness: bool = False
+    # the tau values of the robustness table
+    robustness_taus: list[float] = field(default_factory=lambda: [0.5, 0.6, 0.7, 0.8, 0.9])
     # seed of the state sampling and of the bootstrap
     seed: int = 0
     # a unit is dead when the std of its post-activation output over the T states is <= min_std
@@ -117,6 +131,16 @@ def validate(cfg: AnalysisConfig) -> None:
         raise AnalysisError(f"benchmark={cfg.benchmark} must be a finite number of percentage points")
     if cfg.report_max_rows < 0:
         raise AnalysisError(f"report_max_rows={cfg.report_max_rows} must be >= 0")
+    if cfg.state_pool not in STATE_POOLS:
+        raise AnalysisError(f"state_pool={cfg.state_pool!r} is not one of {', '.join(STATE_POOLS)}")
+    if (cfg.state_pool == "named") != bool(cfg.state_pool_runs):
+        raise AnalysisError(
+            f"state_pool={cfg.state_pool} with state_pool_runs={list(cfg.state_pool_runs)}: name runs with "
+            "state_pool=named only, and name at least one"
+        )
+    for t in cfg.robustness_taus:
+        if not (isinstance(t, int | float) and math.isfinite(t) and 0.0 < t <= 1.0):
+            raise AnalysisError(f"robustness_taus: {t!r} is outside (0, 1]")
     if cfg.num_states < 2:
         raise AnalysisError(f"num_states={cfg.num_states} is too small: at least 2 states are needed")
     if cfg.min_std < 0:

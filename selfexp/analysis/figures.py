@@ -457,28 +457,34 @@ def condition_colors(conditions: dict[str, str]) -> dict[str, str]:
 
 
 def fig_comparison(
-    structure: Structure, ckpt_rows: Sequence[dict], conditions: dict, min_source_cycle: int
+    structure: Structure,
+    ckpt_rows: Sequence[dict],
+    trans_rows: Sequence[dict],
+    conditions: dict,
+    min_source_cycle: int,
 ) -> Figure:
-    """Continual and each control together: self and task persistence and self size across cycles (Fig. 4 + S2)."""
+    """Continual and each control together across cycles: self and task persistence, self size (Fig. 4 + S2)
+    and Δ by its transition's source cycle."""
     from selfexp.analysis.comparison import per_cycle_bands
 
     colors = condition_colors(conditions)
     panels = (
-        ("self_persistence", "self persistence"),
-        ("task_persistence", "task persistence"),
-        ("self_size", "self size (units)"),
+        ("self_persistence", "self persistence", ckpt_rows, "cycle"),
+        ("task_persistence", "task persistence", ckpt_rows, "cycle"),
+        ("self_size", "self size (units)", ckpt_rows, "cycle"),
+        ("delta", "Δ (pp) by source cycle", trans_rows, "source_cycle"),
     )
     n_l = len(structure.layers)
-    fig = Figure(figsize=(4.6 * n_l, 7.6), layout="constrained")
+    fig = Figure(figsize=(4.6 * n_l, 10.0), layout="constrained")
     axes = fig.subplots(len(panels), n_l, squeeze=False, sharex=True)
     for li, name in enumerate(structure.layer_names):
-        for row, (metric, ylabel) in enumerate(panels):
+        for row, (metric, ylabel, rows, cycle_key) in enumerate(panels):
             ax = axes[row][li]
             for cond in conditions:
-                cyc, med, lo, hi = per_cycle_bands(ckpt_rows, cond, name, metric)
+                cyc, med, lo, hi = per_cycle_bands(rows, cond, name, metric, cycle_key)
                 if cyc.size == 0:
                     continue
-                n_runs = len({r["run"] for r in ckpt_rows if r["curriculum"] == cond})
+                n_runs = len({r["run"] for r in rows if r["curriculum"] == cond})
                 ax.plot(
                     cyc, med, color=colors[cond], lw=1.5, marker="o", ms=2.5, label=f"{cond} ({n_runs} runs)"
                 )

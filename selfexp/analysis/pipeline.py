@@ -17,7 +17,8 @@ from tqdm import tqdm
 
 from selfexp import interrupt, rundir
 from selfexp.analysis.activations import layer_activations, layer_state, load_policy
-from selfexp.analysis.discovery import CONTROL, RunInfo
+from selfexp.analysis.config import STATE_POOLS
+from selfexp.analysis.discovery import CONTINUAL, CONTROL, RunInfo
 from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.matching import PairMatch, combine_neighbours, match_layers, percent_change
 from selfexp.analysis.states import pool_states, sample_states
@@ -60,6 +61,11 @@ class Structure:
     pool_size: int
     num_states: int
     sampled_with_replacement: bool
+    # where the states came from (STATE_POOLS), the runs whose reference episodes formed the pool(s), and each
+    # analysed run's pool size (they differ only with `own`)
+    state_pool: str = "all"
+    pool_runs: list[str] = field(default_factory=list)
+    pool_sizes: dict[str, int] = field(default_factory=dict)
 
     def condition(self, ck: int) -> str:
         return self.runs[self.checkpoints[ck].run].condition
@@ -104,6 +110,29 @@ def counted_transitions(run: RunInfo, require_behavior_change: bool) -> list[tup
     return [(i, i + 1) for i in range(len(ck) - 1) if keep_all or ck[i].behavior != ck[i + 1].behavior]
 
 
+def pool_sources(
+    runs: Sequence[RunInfo], state_pool: str, named: Sequence[RunInfo] = ()
+) -> list[list[RunInfo]]:
+    """Per analysed run, the runs whose reference episodes form the pool its states are drawn from."""
+    if state_pool not in STATE_POOLS:
+        raise AnalysisError(f"state_pool={state_pool!r} is not one of {', '.join(STATE_POOLS)}")
+    if state_pool == "own":
+        return [[r] for r in runs]
+    if state_pool == "all":
+        return [list(runs)] * len(runs)
+    if state_pool == "continual":
+        source = [r for r in runs if r.condition == CONTINUAL]
+        if not source:
+            raise AnalysisError(
+                "state_pool=continual: the analysed runs hold no continual run to pool reference states from "
+                "(choose state_pool=all or own, or name the runs: state_pool=named state_pool_runs=[...])"
+            )
+        return [source] * len(runs)
+    if not named:
+        raise AnalysisError("state_pool=named: name the runs to pool from in state_pool_runs=[...]")
+    return [list(named)] * len(runs)
+
+
 def compute_structure(
     runs: Sequence[RunInfo],
     *,
@@ -116,8 +145,14 @@ def compute_structure(
     device: str = "cpu",
     timer: StageTimer | None = None,
     progress: bool = False,
+    state_pool: str = "all",
+    pool_runs: Sequence[RunInfo] = (),
 ) -> Structure:
-    """Shared states, per-layer traces, co-activation and matching for every run (tau-independent)."""
+    """Shared states, per-layer traces, co-activation and matching for every run (tau-independent).
+
+    Every run whose pool is the same is evaluated on the same T states (drawn once from that pool with `seed`),
+    so `all`, `continual` and `named` give one state set for the whole job and `own` one per run.
+    """
     timer = timer or StageTimer()
     runs = list(runs)
     manifest0 = runs[0].manifest
@@ -132,15 +167,25 @@ def compute_structure(
 
     with timer.stage("states"):
         all_ckpts = [c for r in runs for c in r.checkpoints]
-        pool = pool_states(all_ckpts, obs_dim=int(manifest0["robot"]["obs_dim"]))
-        states_np, replaced = sample_states(pool, num_states, seed)
-        states = torch.from_numpy(states_np).to(dev)
+        obs_dim = int(manifest0["robot"]["obs_dim"])
+        sources = pool_sources(runs, state_pool, pool_runs)
+        keys = [tuple(str(r.path) for r in source) for source in sources]
+        drawn: dict[tuple[str, ...], tuple[torch.Tensor, int, bool]] = {}
+        for key, source in zip(keys, sources, strict=True):
+            if key not in drawn:
+                pool = pool_states([c for r in source for c in r.checkpoints], obs_dim=obs_dim)
+                states_np, replaced_here = sample_states(pool, num_states, seed)
+                drawn[key] = (torch.from_numpy(states_np).to(dev), int(pool.shape[0]), replaced_here)
+        pool_sizes = {run.label: drawn[key][1] for run, key in zip(runs, keys, strict=True)}
+        replaced = any(v[2] for v in drawn.values())
+        pool_labels = sorted({r.label for src in sources for r in src})
 
     records: list[CheckpointRecord] = []
     pairs: dict[tuple[int, int, int], PairMatch] = {}
     transitions: list[tuple[int, int]] = []
     bar = tqdm(total=len(all_ckpts), desc="checkpoints", unit="ckpt", disable=not progress, leave=False)
     for r_i, run in enumerate(runs):
+        states = drawn[keys[r_i]][0]
         base = len(records)
         n = len(run.checkpoints)
         wanted = needed_pairs(n, two_neighbour)
@@ -187,9 +232,12 @@ def compute_structure(
         checkpoints=records,
         pairs=pairs,
         transitions=transitions,
-        pool_size=int(pool.shape[0]),
+        pool_size=max(pool_sizes.values()),
         num_states=int(num_states),
         sampled_with_replacement=replaced,
+        state_pool=state_pool,
+        pool_runs=pool_labels,
+        pool_sizes=pool_sizes,
     )
 
 

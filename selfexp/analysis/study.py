@@ -14,10 +14,11 @@ from pathlib import Path
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from selfexp.analysis.config import AnalysisConfig
+from selfexp.analysis.config import AnalysisConfig, VariantConfig
 from selfexp.analysis.errors import AnalysisError
 
 EXPERIMENT_DIR = "experiment"
+VARIANT_DIR = "variant"
 STUDIES_DIR = "studies"
 # the analysis settings a study sets unless the command line gives them
 STUDY_KEYS = ("tau", "min_source_cycle")
@@ -76,4 +77,20 @@ def apply_study(
     for key in STUDY_KEYS:
         if key not in overridden and study.get(key) is not None:
             changes[key] = study[key]
+    # a study's report says whether its verdicts hang on the state pool, the variant or tau
+    if "robustness" not in overridden:
+        changes["robustness"] = True
     return replace(cfg, **changes)
+
+
+def load_variants(conf_dir: str | Path) -> list[VariantConfig]:
+    """Every variant preset under `<conf_dir>/variant/` (paper, authors_code, ...), for the robustness table."""
+    out = []
+    for path in sorted((Path(conf_dir) / VARIANT_DIR).glob("*.yaml")):
+        try:
+            data = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+            data.pop("defaults", None)
+            out.append(VariantConfig(**data))
+        except (OmegaConfBaseException, OSError, TypeError, AttributeError) as exc:
+            raise AnalysisError(f"{path}: unreadable variant preset ({str(exc).splitlines()[0]})") from None
+    return sorted(out, key=lambda v: v.name != "paper")

@@ -82,11 +82,12 @@ def _source(cfg: TrainConfig) -> tuple[Path, dict, list[rundir.Checkpoint]]:
     first = cfg.transfer.min_source_cycle
     if first is None:  # the paper's cycles 15..50 of 50; the demo's last cycle of 2
         first = min(math.ceil(0.3 * cycles), cycles - 1)
-    ckpts = [c for c in rundir.checkpoints(p) if c.cycle >= first]
+    last = cycles - 1 if cfg.transfer.max_source_cycle is None else cfg.transfer.max_source_cycle
+    ckpts = [c for c in rundir.checkpoints(p) if first <= c.cycle <= last]
     if not ckpts:
         raise TransferSourceError(
-            f"source={cfg.source}: no successful checkpoint from cycle {first} on (transfer.min_source_cycle; "
-            f"the run has cycles 0..{cycles - 1})"
+            f"source={cfg.source}: no successful checkpoint in cycles {first} to {last} (transfer.min_source_cycle, "
+            f"transfer.max_source_cycle; the run has cycles 0..{cycles - 1})"
         )
     return p, m, ckpts
 
