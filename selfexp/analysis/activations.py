@@ -32,9 +32,11 @@ class LayerState:
 
 
 def load_policy(ckpt: rundir.Checkpoint, manifest: Mapping) -> PolicyNet:
-    """Rebuild a checkpoint's actor, turning any unreadable or mismatched file into one clear error."""
+    """Rebuild a checkpoint's actor, turning any unreadable or mismatched file into one clear error; a checkpoint that
+    carries its own network (selfexp.analysis.importers.ImportedCheckpoint) gives that one."""
     try:
-        net = rundir.load_actor(ckpt.path, manifest)
+        own = getattr(ckpt, "load_policy", None)
+        net = own() if own is not None else rundir.load_actor(ckpt.path, manifest)
     except (rundir.RunDirError, ValueError, FileNotFoundError, OSError, KeyError) as exc:
         raise AnalysisError(f"{ckpt.path}: corrupt checkpoint, the actor cannot be loaded ({exc})") from None
     # NaN/Inf weights would otherwise surface later as "every unit is dead"
@@ -49,9 +51,9 @@ def load_policy(ckpt: rundir.Checkpoint, manifest: Mapping) -> PolicyNet:
 
 
 def layer_activations(net: PolicyNet, states: torch.Tensor, layers: Sequence[int]) -> dict[int, torch.Tensor]:
-    """Post-activation outputs (T x width) of the requested hidden layers."""
-    names = net.spec.hidden_layer_names
+    """Post-activation outputs (T x width) of the requested hidden layers (hidden_activations gives them in order)."""
     out = net.hidden_activations(states)
+    names = list(out)
     return {i: out[names[i]] for i in layers}
 
 

@@ -14,7 +14,7 @@ import yaml
 
 from selfexp import continual_world, dashboard, interrupt
 from selfexp.analysis import figures as F
-from selfexp.analysis import transfer
+from selfexp.analysis import importers, transfer
 from selfexp.analysis.comparison import compare_conditions, table_rows, terminal_summary
 from selfexp.analysis.config import AnalysisConfig, validate
 from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover, resolve_runs
@@ -228,12 +228,19 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
     validate(cfg)
     out = Path(output_dir)
     timer = StageTimer()
-    with timer.stage("discovery"):
-        paths = resolve_runs(list(cfg.runs), cfg.runs_root)
-    if transfer.split_transfer_runs(paths):
-        return run_transfer_analysis(cfg, paths, out, timer)
-    with timer.stage("discovery"):
-        runs = discover(list(cfg.runs), cfg.runs_root)
+    importers.check_settings(cfg)
+    imported = None
+    if cfg.checkpoints:  # other people's checkpoints (selfexp.analysis.importers), read into the same RunInfo
+        with timer.stage("discovery"):
+            imported = importers.import_runs(cfg)
+        runs = imported.runs
+    else:
+        with timer.stage("discovery"):
+            paths = resolve_runs(list(cfg.runs), cfg.runs_root)
+        if transfer.split_transfer_runs(paths):
+            return run_transfer_analysis(cfg, paths, out, timer)
+        with timer.stage("discovery"):
+            runs = discover(list(cfg.runs), cfg.runs_root)
     structure = compute_structure(
         runs,
         layers=cfg.layers,
@@ -245,6 +252,7 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         device=cfg.device,
         timer=timer,
         progress=cfg.progress,
+        user_states=imported.states if imported else None,
     )
     if cfg.min_source_cycle is None:
         cfg = replace(cfg, min_source_cycle=default_min_source_cycle(structure))
@@ -319,6 +327,8 @@ def run_analysis(cfg: AnalysisConfig, output_dir: str | Path) -> AnalysisResult:
         "min_source_cycle": cfg.min_source_cycle,
         "seed": cfg.seed,
         "runs": run_rows,
+        # imported checkpoints: each file's format, layout and sha256, and where the states came from
+        **({"imported": imported.record} if imported else {}),
         "comparison": comparison,
         **({"forward_transfer": forward} if forward is not None else {}),
         "main": main["stats"],

@@ -48,6 +48,18 @@ class TransferConfig:
 
 
 @dataclass
+class RolloutConfig:
+    """Reference states of imported checkpoints from a Gymnasium env, rolled out with each one's deterministic policy."""
+
+    # Gymnasium env id (e.g. Pendulum-v1); null = the states come from `states`
+    env: str | None = None
+    # steps recorded per seed and checkpoint (the env is reset with the seed, and again at each episode end)
+    steps: int = 1000
+    # one rollout per seed; every checkpoint's rollouts are pooled over all runs, as the run directories' episodes
+    seeds: list[int] = field(default_factory=lambda: [0])
+
+
+@dataclass
 class AnalysisConfig:
     """Everything one analysis job needs; `runs` empty means the newest sweep or run under `runs_root`."""
 
@@ -59,6 +71,16 @@ class AnalysisConfig:
     # <runs_root>/studies/<name>/ at the study's tau and min_source_cycle, unless the command line sets them
     study: str | None = None
     # co-activation threshold: units i, j are linked when |R_ij| >= tau
+    # other people's checkpoints (docs/analysis.md "Your own checkpoints"): the files of one run in training order
+    # (SB3 .zip, PyTorch state dict, TorchRL module state dict, safetensors), or folders with an index.yaml, one run each
+    checkpoints: list[str] = field(default_factory=list)
+    # the behaviour (task) each file of `checkpoints` was trained on, in the same order
+    behaviors: list[str] = field(default_factory=list)
+    # reference states of imported checkpoints: a .npy (or .npz) array of T x obs_dim observations, the whole pool
+    states: str | None = None
+    # hidden activation of imported networks whose file does not say it (relu, tanh, elu, leaky_relu)
+    activation: str | None = None
+    rollout: RolloutConfig = field(default_factory=RolloutConfig)
     tau: float = 0.7
     # extra tau values analysed in the same job for the sensitivity figures S1/S2 (tau itself is always included)
     tau_sweep: list[float] = field(default_factory=list)

@@ -116,8 +116,10 @@ def compute_structure(
     device: str = "cpu",
     timer: StageTimer | None = None,
     progress: bool = False,
+    user_states: np.ndarray | None = None,
 ) -> Structure:
-    """Shared states, per-layer traces, co-activation and matching for every run (tau-independent)."""
+    """Shared states, per-layer traces, co-activation and matching for every run (tau-independent); `user_states` given by
+    the user (imported checkpoints, selfexp.analysis.importers) are the pool instead of the reference episodes."""
     timer = timer or StageTimer()
     runs = list(runs)
     manifest0 = runs[0].manifest
@@ -132,7 +134,11 @@ def compute_structure(
 
     with timer.stage("states"):
         all_ckpts = [c for r in runs for c in r.checkpoints]
-        pool = pool_states(all_ckpts, obs_dim=int(manifest0["robot"]["obs_dim"]))
+        pool = (
+            user_states
+            if user_states is not None
+            else pool_states(all_ckpts, obs_dim=int(manifest0["robot"]["obs_dim"]))
+        )
         states_np, replaced = sample_states(pool, num_states, seed)
         states = torch.from_numpy(states_np).to(dev)
 
