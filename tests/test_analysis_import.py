@@ -441,7 +441,7 @@ def refused_files(root: Path, cleanrl: dict) -> dict[str, tuple[Path, str]]:
     torch.save(cleanrl["actors"][0], out["pickled module"][0])
     out["code in the pickle"] = (root / "evil.pt", "arbitrary unpickling")
     with open(out["code in the pickle"][0], "wb") as f:
-        pickle.dump({"fc1.weight": _Payload(marker)}, f)
+        pickle.dump({"fc1.weight": _Payload(marker)}, f, protocol=2)
     out["code in an SB3 zip"] = (root / "evil.zip", "arbitrary unpickling")
     with zipfile.ZipFile(out["code in an SB3 zip"][0], "w") as z:
         z.writestr("data", json.dumps({"policy_kwargs": {}}))
@@ -521,6 +521,18 @@ def test_bad_import_settings_are_one_line(cleanrl, tmp_path, overrides, needle):
     with pytest.raises(AnalysisError, match=None) as err:
         run_analysis(cfg, tmp_path / "out")
     assert needle in str(err.value) and not (tmp_path / "out").exists()
+
+
+def test_a_run_folder_given_twice_or_a_folder_without_index_is_one_line(cleanrl, tmp_path):
+    folder = str(cleanrl["root"] / "pt" / "seed0")
+    states = str(cleanrl["root"] / "states.npy")
+    for checkpoints, needle in (
+        ([folder, folder], "is given twice"),
+        ([str(tmp_path)], "needs an index.yaml"),
+    ):
+        with pytest.raises(AnalysisError, match=needle):
+            run_analysis(AnalysisConfig(**QUICK, checkpoints=checkpoints, states=states), tmp_path / "out")
+        assert not (tmp_path / "out").exists()
 
 
 def test_default_cycles_and_names():
