@@ -11,6 +11,8 @@ template: |
     python analysis/run.py tau=0.7                            the newest sweep or run under runs_root
     python analysis/run.py +experiment=quadruped_demo_study   every run of a study, conditions compared
     python analysis/run.py runs=[runs/a,runs/b]               these runs or sweep folders
+    python analysis/run.py checkpoints=[a.zip,b.zip] behaviors=[walk,wiggle] states=states.npy
+                                                              your own checkpoints (docs/analysis.md)
 
   == Groups (group=option) ==
   ${selfexp.groups:variant,logger}
