@@ -404,6 +404,8 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
         f"T = {structure.num_states} shared states sampled (seed {cfg.seed}) from a pool of {structure.pool_size}; "
         f"statistics over transitions with source cycle ≥ {cfg.min_source_cycle}.",
     ]
+    if "imported" in stats:
+        intro.append(importers.report_line(stats["imported"]))
     if structure.sampled_with_replacement:
         intro.append(
             f"Note: the pool holds fewer states than T = {structure.num_states}, so states were drawn with replacement."

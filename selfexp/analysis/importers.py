@@ -594,6 +594,16 @@ def rollout(policy: ImportedPolicy, env_id: str, steps: int, seeds: Sequence[int
         env.close()
 
 
+def report_line(record: dict) -> str:
+    """One sentence for the report: how many files of which formats, and where the reference states came from."""
+    ckpts = [c for r in record["runs"] for c in r["checkpoints"]]
+    layouts = ", ".join(sorted({f"{c['format']} ({c['layout']})" for c in ckpts}))
+    st = record["states"]
+    where = (f"the file {st['file']} ({st['shape'][0]} states, sha256 {st['sha256'][:12]})" if "file" in st else
+             f"rollouts of {st['env']}: {st['steps']} steps for each of seeds {st['seeds']} per checkpoint, pooled")  # fmt: skip
+    return f"Imported checkpoints: {len(ckpts)} files, {layouts}; reference states from {where}."
+
+
 def check_settings(cfg) -> None:
     """The import keys together: checkpoints with states or a rollout env, never with runs=."""
     ro = cfg.rollout
