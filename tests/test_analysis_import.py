@@ -11,6 +11,7 @@ import csv
 import json
 import os
 import pickle
+import re
 import subprocess
 import sys
 import zipfile
@@ -31,7 +32,7 @@ from selfexp import rundir
 from selfexp.analysis.app import STATS_FILE, run_analysis
 from selfexp.analysis.config import AnalysisConfig, RolloutConfig
 from selfexp.analysis.errors import AnalysisError
-from selfexp.analysis.importers import build_policy, curriculum_name, default_cycles, import_runs
+from selfexp.analysis.importers import build_policy, curriculum_name, default_cycles, import_runs, load_states
 from selfexp.dashboard import LoggerConfig
 from selfexp.policy import NetworkSpec
 from tests.conftest import app_env
@@ -270,12 +271,18 @@ def train_sb3(sb, root: Path) -> dict:
         (folder / "index.yaml").write_text(yaml.safe_dump({"files": files, "behaviors": kinds, "seed": 0}))
         runs[name] = folder
     others = {}
-    for cls, extra in (
-        (sb.TD3, dict(learning_starts=50, batch_size=32)),
-        (sb.PPO, dict(n_steps=64, batch_size=32)),
+    # TD3 names its activation in policy_kwargs (read from the zip's data JSON); PPO keeps SB3's default (tanh)
+    for cls, extra, kwargs in (
+        (sb.TD3, dict(learning_starts=50, batch_size=32), dict(activation_fn=nn.Tanh)),
+        (sb.PPO, dict(n_steps=64, batch_size=32), {}),
     ):
         model = cls(
-            "MlpPolicy", ENV, policy_kwargs=dict(net_arch=[WIDTH, WIDTH]), seed=0, device="cpu", **extra
+            "MlpPolicy",
+            ENV,
+            policy_kwargs=dict(net_arch=[WIDTH, WIDTH], **kwargs),
+            seed=0,
+            device="cpu",
+            **extra,
         )
         model.learn(100)
         model.save(root / f"{cls.__name__}.zip")
@@ -295,7 +302,7 @@ def test_sb3_deterministic_actions_match_sb3s_own_predict(sb3):
     cases = [
         (folder / "2_hang.zip", sb3["sb"].SAC.load(folder / "2_hang.zip", device="cpu"), "sb3_sac", "relu")
     ]
-    cases += [(path, model, f"sb3_{n.lower()}", "relu" if n == "TD3" else "tanh") for n, (path, model) in sb3["others"].items()]  # fmt: skip
+    cases += [(path, model, f"sb3_{n.lower()}", "tanh") for n, (path, model) in sb3["others"].items()]  # fmt: skip
     for path, model, layout, activation in cases:
         pol = build_policy(path, None)
         assert (pol.layout, pol.activation, pol.hidden_sizes) == (layout, activation, [WIDTH, WIDTH])
@@ -533,6 +540,22 @@ def test_a_run_folder_given_twice_or_a_folder_without_index_is_one_line(cleanrl,
         with pytest.raises(AnalysisError, match=needle):
             run_analysis(AnalysisConfig(**QUICK, checkpoints=checkpoints, states=states), tmp_path / "out")
         assert not (tmp_path / "out").exists()
+
+
+def test_states_files_and_safetensors_metadata(cleanrl, tmp_path):
+    obs = cleanrl["states"]
+    np.savez(tmp_path / "ref.npz", observations=obs, actions=obs[:, :1])
+    np.testing.assert_array_equal(load_states(tmp_path / "ref.npz"), obs)
+    np.savez(tmp_path / "two.npz", a=obs, b=obs)
+    np.save(tmp_path / "flat.npy", obs[:, 0])
+    for name, needle in (("two.npz", "name one `observations`"), ("flat.npy", "expected (T, obs_dim)")):
+        with pytest.raises(AnalysisError, match=re.escape(needle)):
+            load_states(tmp_path / name)
+    sd = {k: v.contiguous() for k, v in cleanrl["actors"][0].state_dict().items()}
+    save_file(sd, tmp_path / "named.safetensors", metadata={"activation": "tanh"})
+    assert build_policy(tmp_path / "named.safetensors", None).activation == "tanh"
+    with pytest.raises(AnalysisError, match="the file says its activation is tanh"):
+        build_policy(tmp_path / "named.safetensors", "relu")
 
 
 def test_default_cycles_and_names():

@@ -18,6 +18,7 @@ import json
 import os
 import pickle
 import re
+import warnings
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -183,7 +184,11 @@ def detect_format(path: Path) -> str:
 def _weights_only_load(data: bytes | Path, path: Path):
     try:
         src = io.BytesIO(data) if isinstance(data, bytes) else str(data)
-        return torch.load(src, weights_only=True, map_location="cpu")
+        with (
+            warnings.catch_warnings()
+        ):  # torch warns about pickle protocols; the file is refused or read either way
+            warnings.simplefilter("ignore", UserWarning)
+            return torch.load(src, weights_only=True, map_location="cpu")
     except (pickle.UnpicklingError, RuntimeError, AttributeError, ValueError, EOFError) as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
         why = next(
