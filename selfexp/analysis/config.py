@@ -70,7 +70,6 @@ class AnalysisConfig:
     # a study preset (conf/experiment/<name>.yaml, `+experiment=NAME` on the command line): analyse every run under
     # <runs_root>/studies/<name>/ at the study's tau and min_source_cycle, unless the command line sets them
     study: str | None = None
-    # co-activation threshold: units i, j are linked when |R_ij| >= tau
     # other people's checkpoints (docs/analysis.md "Your own checkpoints"): the files of one run in training order
     # (SB3 .zip, PyTorch state dict, TorchRL module state dict, safetensors), or folders with an index.yaml, one run each
     checkpoints: list[str] = field(default_factory=list)
@@ -81,6 +80,7 @@ class AnalysisConfig:
     # hidden activation of imported networks whose file does not say it (relu, tanh, elu, leaky_relu)
     activation: str | None = None
     rollout: RolloutConfig = field(default_factory=RolloutConfig)
+    # co-activation threshold: units i, j are linked when |R_ij| >= tau
     tau: float = 0.7
     # extra tau values analysed in the same job for the sensitivity figures S1/S2 (tau itself is always included)
     tau_sweep: list[float] = field(default_factory=list)
