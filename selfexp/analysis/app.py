@@ -14,8 +14,8 @@ import yaml
 
 from selfexp import continual_world, dashboard, interrupt
 from selfexp.analysis import figures as F
+from selfexp.analysis import importers, transfer
 from selfexp.analysis import robustness as R
-from selfexp.analysis import transfer
 from selfexp.analysis.comparison import compare_conditions, table_rows, terminal_summary
 from selfexp.analysis.config import STATE_POOLS, AnalysisConfig, VariantConfig, validate
 from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover, resolve_runs
@@ -244,13 +244,26 @@ def run_analysis(
     validate(cfg)
     out = Path(output_dir)
     timer = StageTimer()
-    with timer.stage("discovery"):
-        paths = resolve_runs(list(cfg.runs), cfg.runs_root)
-    if transfer.split_transfer_runs(paths):
-        return run_transfer_analysis(cfg, paths, out, timer)
-    with timer.stage("discovery"):
-        runs = discover(list(cfg.runs), cfg.runs_root)
-        pool_runs = discover(list(cfg.state_pool_runs), cfg.runs_root) if cfg.state_pool_runs else []
+    importers.check_settings(cfg)
+    if cfg.states and cfg.state_pool != "all":
+        raise AnalysisError(
+            f"state_pool={cfg.state_pool} with states={cfg.states}: the file is the one pool; state_pool chooses "
+            "among reference episodes (run directories, or imported checkpoints with rollout.env)"
+        )
+    imported = None
+    pool_runs: list[RunInfo] = []
+    if cfg.checkpoints:  # other people's checkpoints (selfexp.analysis.importers), read into the same RunInfo
+        with timer.stage("discovery"):
+            imported = importers.import_runs(cfg)
+        runs = imported.runs
+    else:
+        with timer.stage("discovery"):
+            paths = resolve_runs(list(cfg.runs), cfg.runs_root)
+        if transfer.split_transfer_runs(paths):
+            return run_transfer_analysis(cfg, paths, out, timer)
+        with timer.stage("discovery"):
+            runs = discover(list(cfg.runs), cfg.runs_root)
+            pool_runs = discover(list(cfg.state_pool_runs), cfg.runs_root) if cfg.state_pool_runs else []
 
     def structure_for(pool: str) -> Structure:
         return compute_structure(
@@ -266,6 +279,7 @@ def run_analysis(
             progress=cfg.progress,
             state_pool=pool,
             pool_runs=pool_runs,
+            user_states=imported.states if imported else None,
         )
 
     structure = structure_for(cfg.state_pool)
@@ -321,7 +335,7 @@ def run_analysis(
             robust = R.robustness_rows(
                 runs,
                 lambda pool: structure if pool == cfg.state_pool else structure_for(pool),
-                pools=robustness_pools(runs, pool_runs),
+                pools=[cfg.state_pool] if cfg.states else robustness_pools(runs, pool_runs),
                 variants=variants or [cfg.variant],
                 taus=sorted({round(float(t), 6) for t in [*cfg.robustness_taus, cfg.tau]}),
                 scopes=scopes,
@@ -360,6 +374,8 @@ def run_analysis(
         "min_source_cycle": cfg.min_source_cycle,
         "seed": cfg.seed,
         "runs": run_rows,
+        # imported checkpoints: each file's format, layout and sha256, and where the states came from
+        **({"imported": imported.record} if imported else {}),
         "comparison": comparison,
         **({"forward_transfer": forward} if forward is not None else {}),
         "main": main["stats"],
@@ -441,6 +457,8 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
         f"T = {structure.num_states} shared states sampled (seed {cfg.seed}) from {pool_text(structure)}; "
         f"statistics over transitions with source cycle ≥ {cfg.min_source_cycle}.",
     ]
+    if "imported" in stats:
+        intro.append(importers.report_line(stats["imported"]))
     if structure.sampled_with_replacement:
         intro.append(
             f"Note: the pool holds fewer states than T = {structure.num_states}, so states were drawn with replacement."
@@ -527,6 +545,8 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
 def pool_text(structure: Structure) -> str:
     """Where the states came from, for the report's first lines."""
     n = len(structure.pool_runs)
+    if not n:
+        return f"a pool of {structure.pool_size} states given by the user"
     runs = ", ".join(structure.pool_runs) if n <= 6 else f"{n} runs"
     if structure.state_pool == "own":
         sizes = sorted(structure.pool_sizes.values())

@@ -147,11 +147,14 @@ def compute_structure(
     progress: bool = False,
     state_pool: str = "all",
     pool_runs: Sequence[RunInfo] = (),
+    user_states: np.ndarray | None = None,
 ) -> Structure:
     """Shared states, per-layer traces, co-activation and matching for every run (tau-independent).
 
     Every run whose pool is the same is evaluated on the same T states (drawn once from that pool with `seed`),
-    so `all`, `continual` and `named` give one state set for the whole job and `own` one per run.
+    so `all`, `continual` and `named` give one state set for the whole job and `own` one per run. `user_states`
+    given by the user (imported checkpoints with states=FILE, selfexp.analysis.importers) are the one pool instead
+    of the reference episodes.
     """
     timer = timer or StageTimer()
     runs = list(runs)
@@ -168,9 +171,14 @@ def compute_structure(
     with timer.stage("states"):
         all_ckpts = [c for r in runs for c in r.checkpoints]
         obs_dim = int(manifest0["robot"]["obs_dim"])
-        sources = pool_sources(runs, state_pool, pool_runs)
-        keys = [tuple(str(r.path) for r in source) for source in sources]
-        drawn: dict[tuple[str, ...], tuple[torch.Tensor, int, bool]] = {}
+        if user_states is not None:
+            sources, keys = [[] for _ in runs], [("states",)] * len(runs)
+            states_np, replaced_here = sample_states(user_states, num_states, seed)
+            drawn = {keys[0]: (torch.from_numpy(states_np).to(dev), int(user_states.shape[0]), replaced_here)}
+        else:
+            sources = pool_sources(runs, state_pool, pool_runs)
+            keys = [tuple(str(r.path) for r in source) for source in sources]
+            drawn = {}
         for key, source in zip(keys, sources, strict=True):
             if key not in drawn:
                 pool = pool_states([c for r in source for c in r.checkpoints], obs_dim=obs_dim)
