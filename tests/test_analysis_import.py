@@ -168,8 +168,10 @@ def write_selfexp_run(path: Path, hidden: list[list[tuple]], behaviors: list[str
 
 
 def comparable(stats: dict, *, drop_seed: bool = False) -> dict:
-    """stats.json without what names files (paths, the import record) and the stage times."""
+    """stats.json without what names files (paths, the import record, which runs' episodes formed the state pool:
+    none for a states file) and the stage times."""
     s = {k: v for k, v in stats.items() if k not in ("imported", "timing_s")}
+    s["state_pool"] = {k: v for k, v in s["state_pool"].items() if k != "runs"}
     s["runs"] = [
         {k: v for k, v in r.items() if k != "path" and not (drop_seed and k == "seed")} for r in s["runs"]
     ]
