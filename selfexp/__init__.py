@@ -1,10 +1,17 @@
 """selfexp: continual SAC on simulated robots and the persistent 'self' subnetwork analysis."""
 
+import logging
 import os
 
 # OpenMP's idle threads sleep instead of spinning (read once, when torch loads libgomp, so it is set before any
 # selfexp module imports torch): a spinning thread on a machine shared with other jobs holds a core while its
 # partner waits to be scheduled, which made a loaded training job 10-25x slower (selfexp.cores)
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+# torch's C++ extension helper warns "No CUDA runtime is found, using CUDA_HOME=..." when inductor loads it on a
+# machine with a CUDA toolkit but no GPU (into the first progress bar): only that message is dropped
+logging.getLogger("torch.utils.cpp_extension").addFilter(
+    lambda record: not str(record.msg).startswith("No CUDA runtime is found")
+)
 
 __version__ = "0.1.0"

@@ -72,6 +72,7 @@ def make_logger(
     random id and the time, and that name is how a user finds a job's runs on the dashboard again."""
     if cfg.backend == "none":
         return None
+    import wandb
     from torchrl.record.loggers import get_logger
 
     log_dir = Path(log_dir)
@@ -89,10 +90,24 @@ def make_logger(
         "job_type": job_type,
         "config": dict(config) if config is not None else None,
         "reinit": "create_new",
+        # W&B prints nothing on the terminal (its header, and ~30 lines of history and summary after the
+        # closing table); what it records is unchanged, and the app says where it is (describe)
+        "settings": wandb.Settings(silent=True),
     }
     if cfg.entity:
         wandb_kwargs["entity"] = cfg.entity
     return get_logger("wandb", str(log_dir), exp_name, wandb_kwargs=wandb_kwargs)
+
+
+def describe(logger) -> str | None:
+    """One line saying where the dashboard's records go (W&B's own messages are silenced), None without W&B."""
+    exp = getattr(logger, "experiment", None)
+    if not _is_wandb_run(exp):
+        return None
+    if exp.offline:
+        sync_dir = exp.settings.sync_dir
+        return f"dashboard: W&B offline, in {sync_dir} (upload it later with: wandb sync {sync_dir})"
+    return f"dashboard: W&B run {exp.url}"
 
 
 def log_metrics(logger, metrics: Mapping[str, float], step: int) -> None:

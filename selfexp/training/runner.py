@@ -310,6 +310,8 @@ class CurriculumRunner:
             tags=(c.robot.name, c.curriculum.name, f"seed={c.seed}", f"profile={c.profile.name}"),
             config=dataclasses.asdict(c),
         )
+        if where := dashboard.describe(self.logger):
+            self.echo(f"selfexp: {where}")
         # monitor.self: each finished phase's checkpoint analysed against the previous one, in a background worker
         watch = SelfMonitor(self.cfg, self.run_dir, logger=self.logger, echo=self.echo)
         try:
