@@ -92,7 +92,7 @@ def _process_jiffies(pid: int | str) -> float:
     return float(fields[11]) + float(fields[12])
 
 
-def _descendants(pid: int) -> list[int]:
+def descendants(pid: int) -> list[int]:
     """This process's children, their children and so on (from /proc/<pid>/task/<tid>/children)."""
     found, todo = [], [pid]
     while todo:
@@ -110,7 +110,7 @@ def _descendants(pid: int) -> list[int]:
 def own_jiffies() -> float:
     """CPU time of this job: this process and every process it started (the monitor's worker, W&B's service)."""
     pid = os.getpid()
-    return sum(_process_jiffies(p) for p in [pid, *_descendants(pid)])
+    return sum(_process_jiffies(p) for p in [pid, *descendants(pid)])
 
 
 def _sample(cpus: list[int]) -> tuple[float, float, float]:

@@ -13,13 +13,19 @@ made out of a `KeyboardInterrupt`, for that second case.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
 _requested = False
+_orphaned = False
+_watcher: tuple[int, threading.Thread] | None = None
+# how long a job whose launcher died may take to reach its next safe point before it ends itself at once
+ORPHAN_GRACE_S = 30.0
 
 
 def requested() -> bool:
@@ -31,6 +37,57 @@ def check() -> None:
     """Raise `KeyboardInterrupt` if a Ctrl-C arrived since `stop_at_safe_points()` was entered."""
     if _requested:
         raise KeyboardInterrupt
+
+
+def watch_parent(poll_s: float = 0.5, grace_s: float = ORPHAN_GRACE_S) -> threading.Thread:
+    """End this job when the process that started it dies (a launcher's worker, e.g. joblib's loky).
+
+    A loky worker outlives its parent when the parent is killed (SIGKILL, or SIGTERM, whose default action skips
+    every cleanup), and would train on, holding its run's lock. A daemon thread notices that the parent pid
+    changed (the worker was re-parented), stops the job at its next safe point as Ctrl-C does (`check()`), and
+    after `grace_s` ends this process and its own children at once; a finished phase is on disk either way.
+    """
+    global _watcher
+    parent = os.getppid()
+    if _watcher is not None and _watcher[0] == parent and _watcher[1].is_alive():
+        return _watcher[1]  # a worker that runs a second job of the sweep: one watch is enough
+
+    def watch() -> None:
+        global _orphaned, _requested
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        _orphaned = _requested = True
+        print(
+            f"selfexp: the launcher (pid {parent}) is gone; stopping this job (rerun the command to resume)",
+            file=sys.stderr,
+            flush=True,
+        )
+        time.sleep(grace_s)
+        exit_orphan()
+
+    thread = threading.Thread(target=watch, name="selfexp-parent-watch", daemon=True)
+    thread.start()
+    _watcher = (parent, thread)
+    return thread
+
+
+def orphaned() -> bool:
+    """Whether `watch_parent` found the launcher gone."""
+    return _orphaned
+
+
+def exit_orphan(code: int = 130) -> None:
+    """End a job whose launcher is gone, and its own children (the monitor's worker, W&B's service), at once:
+    nobody is left to collect its result, and the launcher's worker loop would otherwise keep the process."""
+    from selfexp.cores import descendants
+
+    for pid in descendants(os.getpid()):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _on_sigint(signum, frame) -> None:

@@ -71,7 +71,7 @@ def test_cores_busy_in_other_processes_are_not_counted_free():
     n = len(cores.affinity_cores())
     busy = [_spin_outside_this_job(5) for _ in range(n)]
     try:
-        assert all(pid not in cores._descendants(os.getpid()) for pid in busy)
+        assert all(pid not in cores.descendants(os.getpid()) for pid in busy)
         free = cores.free_cores(sample_s=0.5)
     finally:
         for pid in busy:
@@ -84,7 +84,7 @@ def test_this_jobs_own_child_processes_count_as_its_own_work():
     # the run's monitor worker and W&B's service are children of the training process: they are not "others"
     child = subprocess.Popen([sys.executable, "-c", SPIN.format(s=1.5)])
     try:
-        assert child.pid in cores._descendants(os.getpid())
+        assert child.pid in cores.descendants(os.getpid())
         before = cores.own_jiffies()
         child_before = cores._process_jiffies(child.pid)
         time.sleep(1.0)

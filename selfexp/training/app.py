@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import logging
+import multiprocessing
 import os
 from pathlib import Path
 
@@ -44,6 +45,10 @@ def train(cfg: DictConfig) -> dict:
     group = None
     if hc.mode == RunMode.MULTIRUN:
         group = Path(hc.sweep.dir).name
+        if multiprocessing.parent_process() is not None:
+            # a launcher's worker process (hydra/launcher=local_cores: joblib's loky): the job ends with its
+            # launcher and never trains on as an orphan
+            interrupt.watch_parent()
     try:
         tc = to_train_config(cfg)
         # the first Ctrl-C stops at the end of the current collector batch, the second at once; once stopped,
@@ -73,6 +78,8 @@ def train(cfg: DictConfig) -> dict:
         log.warning(
             f"selfexp: interrupted; completed phases are saved, rerun the same command to resume ({run_dir})"
         )
+        if interrupt.orphaned():
+            interrupt.exit_orphan(130)
         raise SystemExit(130) from None
 
 
