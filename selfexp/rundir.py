@@ -326,7 +326,12 @@ def clean_partial(run: str | os.PathLike) -> None:
 
 def checkpoints(run: str | os.PathLike, *, status: str | None = SUCCESS) -> list[Checkpoint]:
     """The run's accepted checkpoints in training order (status=None lists every attempt; status=CARRIED adds the
-    phases accepted below their threshold, whose weights carried on)."""
+    phases accepted below their threshold, whose weights carried on).
+
+    Only what the manifest has committed: a writer publishes an attempt's folder whole (actor, critic, reference
+    and meta, renamed into place) and only then writes the manifest that names it, so a reader beside a running
+    job never sees a phase in the making. A committed folder without its actor or meta is a damaged run
+    (RunDirError naming the file)."""
     run = Path(run)
     manifest = read_manifest(run)
     out: list[Checkpoint] = []
@@ -343,8 +348,12 @@ def checkpoints(run: str | os.PathLike, *, status: str | None = SUCCESS) -> list
             attempts = [a for a in phase["attempts"] if a["checkpoint"] == phase["checkpoint"]]
         for a in attempts:
             path = run / a["checkpoint"]
-            meta_path = path / META_FILE
-            meta = read_json(meta_path) if meta_path.is_file() else {}
+            for name in (ACTOR_FILE, META_FILE):
+                if not (path / name).is_file():
+                    raise RunDirError(
+                        f"{path / name}: missing, though {MANIFEST} lists the checkpoint (a damaged run)"
+                    )
+            meta = read_json(path / META_FILE)
             out.append(
                 Checkpoint(
                     run=run,

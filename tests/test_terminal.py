@@ -15,6 +15,7 @@ from tests.conftest import ROOT, app_env
 CUDA_WARNING = "No CUDA runtime is found"
 
 
+@pytest.mark.slow
 def test_a_smoke_run_ends_with_the_table_and_the_run_directory(tmp_path):
     run = tmp_path / "run"
     env = app_env()
