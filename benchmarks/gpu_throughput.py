@@ -2,13 +2,15 @@
 SAC updates/s at the paper's batch, and what they make of one `paper` phase, beside the authors' derived rates.
 
     python benchmarks/gpu_throughput.py [--device cuda] [--worlds 1024 4096 8192 16384] [--batch 32768]
-        [--backends mujoco mjx] [--out benchmarks/results/gpu_throughput.json]
+        [--backends mujoco mjx] [--budget-s S] [--tiny] [--out benchmarks/results/gpu_throughput.json]
 
 MuJoCo C always runs on the CPU (all its cores); MJX (the `gpu` extra, docs/gpu.md) and the learner run on
 `--device`. The authors sustained at least ~104k env-steps/s with ~13 SAC updates/s of batch 32,768, one update per
 vector step of 8,192 worlds (rl_games 1.6.1). Target on one H100: >= 5x their env-steps/s at their update ratio,
 i.e. a 250M-step phase in under 10 minutes. On a CPU, run it with small sizes to check it works
-(`--device cpu --worlds 64 --batch 1024`): the figures then say nothing about a GPU.
+(`--tiny`: 64 worlds, batch 1024): the figures then say nothing about a GPU. The JSON is written after every row;
+a backend or size that fails is recorded and the rest goes on (exit code 1 at the end). The device check,
+benchmarks/gpu_check.py, runs it after the wheelhouse and the CUDA tests.
 """
 
 from __future__ import annotations
@@ -103,6 +105,21 @@ def phase_estimate(
     }
 
 
+def _estimates(rows: list[dict], upd: dict | None) -> list[dict]:
+    """One paper phase per backend at its best measured world count, at the authors' update ratio and the paper's."""
+    estimates = []
+    for backend in dict.fromkeys(r["backend"] for r in rows if "env" in r):
+        best = max((r for r in rows if r["backend"] == backend and "env" in r), key=lambda r: r["env"])
+        # the env rows count physics steps; an env step (the authors' unit) is `substeps` of them
+        env_rate = best["env"] / best["substeps"]
+        row = {"backend": backend, "worlds": best["worlds"], "env_steps_per_s_alone": env_rate}
+        if upd is None:  # the updates failed: the env rate alone
+            estimates.append(row)
+        for ups in (1.0, 32.0) if upd else ():
+            estimates.append({**row, **phase_estimate(env_rate, upd["updates_per_s"], best["worlds"], ups)})
+    return estimates
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
@@ -112,56 +129,83 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=32768)
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--budget-s",
+        type=float,
+        default=None,
+        help="start no env row after 0.6 of these seconds, so the SAC updates are measured too",
+    )
+    ap.add_argument(
+        "--tiny", action="store_true", help="64 worlds, batch 1024, 0.5 s x 1: a check on any machine"
+    )
     ap.add_argument("--out", default="benchmarks/results/gpu_throughput.json")
     a = ap.parse_args()
+    if a.tiny:
+        a.worlds, a.batch, a.seconds, a.repeats = [64], 1024, 0.5, 1
+    t_start = time.perf_counter()
     device = torch.device(a.device)
     card = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
-    print(f"{a.robot}, device {a.device} ({card}), torch threads {torch.get_num_threads()}")
-    rows = []
-    print(f"{'backend':8} {'worlds':>7} {'physics steps/s':>16} {'env steps/s':>12}  first step")
+    print(f"{a.robot}, device {a.device} ({card}), torch threads {torch.get_num_threads()}", flush=True)
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    result = {"device": a.device, "card": card, "robot": a.robot, "env": [], "updates": None, "phase": []}
+
+    def write() -> None:
+        # after every part, so a run stopped at its time limit keeps what it measured
+        result["phase"] = _estimates(result["env"], result["updates"])
+        out.write_text(json.dumps(result, indent=2) + "\n")
+
+    print(f"{'backend':8} {'worlds':>7} {'physics steps/s':>16} {'env steps/s':>12}  first step", flush=True)
     for n in a.worlds:
         for backend in a.backends:
+            if a.budget_s and time.perf_counter() - t_start > 0.6 * a.budget_s:
+                print(f"{backend:8} {n:>7}  skipped: past 0.6 of the {a.budget_s:.0f} s budget", flush=True)
+                result["env"].append({"backend": backend, "worlds": n, "skipped": "time budget"})
+                continue
             where = "cpu" if backend == "mujoco" else a.device
-            r = measure(backend, a.robot, n, where, a.seconds, a.repeats)
+            try:
+                r = measure(backend, a.robot, n, where, a.seconds, a.repeats)
+            except Exception as e:  # one failing backend or size leaves the rest of the table
+                print(f"{backend:8} {n:>7}  FAILED: {type(e).__name__}: {e}", flush=True)
+                result["env"].append({"backend": backend, "worlds": n, "error": f"{type(e).__name__}: {e}"})
+                continue
             r["device"] = where
-            rows.append(r)
-            print(f"{backend:8} {n:>7} {r['physics']:>16,.0f} {r['env']:>12,.0f}  {r['first_step_s']:.1f} s")
-    upd = update_rate(device, a.batch, a.seconds, a.repeats)
-    print(
-        f"SAC updates/s at batch {a.batch} on {a.device}: {upd['updates_per_s']:,.1f} (first {upd['first_update_s']:.1f} s)"
-    )
+            result["env"].append(r)
+            print(
+                f"{backend:8} {n:>7} {r['physics']:>16,.0f} {r['env']:>12,.0f}  {r['first_step_s']:.1f} s",
+                flush=True,
+            )
+            write()
+    try:
+        upd = update_rate(device, a.batch, a.seconds, a.repeats)
+        result["updates"] = upd
+        print(
+            f"SAC updates/s at batch {a.batch} on {a.device}: {upd['updates_per_s']:,.1f} (first {upd['first_update_s']:.1f} s)"
+        )
+    except Exception as e:
+        print(f"SAC updates at batch {a.batch} on {a.device}: FAILED: {type(e).__name__}: {e}", flush=True)
+        result["updates"] = None
+        result["updates_error"] = f"{type(e).__name__}: {e}"
+    write()
     print(
         f"authors (derived): {AUTHORS_ENV_STEPS_PER_S:,} env-steps/s, {AUTHORS_UPDATES_PER_S} updates/s at batch 32,768"
     )
     print(
         f"\none paper phase ({PHASE_ENV_STEPS / 1e6:.0f}M env steps), env step then updates, per backend's best world count:"
     )
-    estimates = []
-    for backend in a.backends:
-        best = max((r for r in rows if r["backend"] == backend), key=lambda r: r["env"])
-        # the env rows count physics steps; an env step (the authors' unit) is `substeps` of them
-        env_rate = best["env"] / best["substeps"]
-        for ups in (1.0, 32.0):
-            e = phase_estimate(env_rate, upd["updates_per_s"], best["worlds"], ups)
-            e.update(backend=backend, worlds=best["worlds"])
-            estimates.append(e)
-            print(
-                f"  {backend:8} {best['worlds']:>6} worlds, {ups:>4.0f} update(s)/vector step: "
-                f"{e['env_steps_per_s']:>10,.0f} env-steps/s ({e['x_authors']:.2f}x the authors'), "
-                f"{e['phase_250M_min']:,.1f} min"
-            )
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    result = {
-        "device": a.device,
-        "card": card,
-        "robot": a.robot,
-        "env": rows,
-        "updates": upd,
-        "phase": estimates,
-    }
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    for e in result["phase"]:
+        if "env_steps_per_s" not in e:
+            print(f"  {e['backend']:8} {e['worlds']:>6} worlds: no update rate, no estimate")
+            continue
+        print(
+            f"  {e['backend']:8} {e['worlds']:>6} worlds, {e['updates_per_vector_step']:>4.0f} update(s)/vector step: "
+            f"{e['env_steps_per_s']:>10,.0f} env-steps/s ({e['x_authors']:.2f}x the authors'), "
+            f"{e['phase_250M_min']:,.1f} min"
+        )
     print(f"wrote {out}")
+    failed = [r for r in result["env"] if "error" in r] or result["updates"] is None
+    if failed:
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """The MJX physics backend (env backend=mjx, the `gpu` extra) against MuJoCo C, on jax's CPU device.
 
-Skipped where jax and mujoco-mjx are not installed (the default install and CI); the choice and the missing-package
-errors are checked everywhere. Tolerances sit above what was measured here (docs/gpu.md): MJX in float32 with
-elliptic cones follows MuJoCo C to ~1e-4 per control step (rarely 1e-2); in float64 to float32 rounding; pyramidal
+Skipped where jax and mujoco-mjx are not installed (the default install; CI installs them, jax on CPU); the choice
+and the missing-package errors are checked everywhere; the GPU test needs CUDA in torch and jax (the device check,
+benchmarks/gpu_check.py). Tolerances sit above what was measured here (docs/gpu.md): MJX in float32 with elliptic
+cones follows MuJoCo C to ~1e-4 per control step (rarely 1e-2); in float64 to float32 rounding; pyramidal
 cones differ by ~0.04 a step (up to 1), since MJX picks other tangent frames for capsule-plane contacts.
 """
 
@@ -172,3 +173,38 @@ def test_smoke_training_with_the_mjx_backend(tmp_path):
     assert "selfexp: finished" in proc.stdout and "libtpu" not in proc.stdout + proc.stderr
     assert rundir.read_train_config(run_dir)["robot"]["backend"] == "mjx"
     assert len(rundir.checkpoints(run_dir)) == 6
+
+
+@needs_mjx
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_mjx_on_a_gpu_steps_the_actions_torch_just_made_as_jax_on_the_cpu_does():
+    """MJX on the GPU (device=cuda) against MJX on jax's CPU, one control step at a time from the CPU env's
+    states: the states stay on the GPU, and the actions are made by a torch kernel just before each step, so a
+    DLPack hand-over that did not order torch's and jax's CUDA streams would step stale or unwritten actions
+    (or read states jax is still writing) and miss by far more than float32 rounding."""
+    import jax
+
+    try:
+        jax.devices("cuda")
+    except RuntimeError:
+        pytest.skip("jax has no CUDA backend in this process (its CUDA plugin; JAX_PLATFORMS=cuda,cpu)")
+    n = 64
+    opts = dict(num_envs=n, seed=3, cone="elliptic", backend="mjx")
+    g, c = make_env("quadruped", "walk", device="cuda", **opts), make_env("quadruped", "walk", **opts)
+    td_g, td_c = g.reset(), c.reset()
+    assert td_g["observation"].device.type == "cuda" and g._state_tensor().device.type == "cuda"
+    torch.testing.assert_close(td_g["observation"].cpu(), td_c["observation"], rtol=0, atol=1e-6)
+    gen = torch.Generator(device="cuda").manual_seed(0)
+    obs_err = []
+    for _ in range(20):
+        g._write_states(np.arange(n), c._state_tensor().double().numpy())
+        for name in CARRIED:
+            getattr(g, name).copy_(getattr(c, name))
+        a = torch.rand(n, c.action_spec.shape[-1], device="cuda", generator=gen) * 2 - 1
+        td_g, td_c = _step(g, td_c.to("cuda"), a), _step(c, td_c, a.cpu())
+        obs_err.append((td_g["observation"].cpu() - td_c["observation"]).abs().max().item())
+    g.close()
+    c.close()
+    print(f"\nMJX GPU vs CPU, one step: max |obs| {max(obs_err):.2e} (median {np.median(obs_err):.2e})")
+    # the bounds of MJX against MuJoCo C (float32, elliptic); the same engine on two devices should do better
+    assert max(obs_err) < 1e-2 and np.median(obs_err) < 1e-3

@@ -13,7 +13,6 @@ import torch
 
 from selfexp.envs.batched import BEHAVIOR_KEYS, ENV_KEYS, BatchedMujocoEnv, EnvConfig, check_backend
 from selfexp.envs.metaworld import MetaWorldEnv
-from selfexp.envs.metaworld_batched import BatchedMetaWorldEnv
 from selfexp.envs.mjx_backend import MjxBatchedEnv
 from selfexp.envs.rewards import BEHAVIORS, TERMS, BehaviorConfig, behavior
 from selfexp.robots import METAWORLD_TASKS, TRAINABLE_ROBOTS
@@ -30,6 +29,16 @@ __all__ = [
     "deterministic_rollout",
     "make_env",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # the arm's batched env imports Meta-World (37 MB, the arm only) on first use, so the legged robots run
+    # where it is not installed (the GPU image's wheelhouse, requirements/gpu-image.txt)
+    if name == "BatchedMetaWorldEnv":
+        from selfexp.envs.metaworld_batched import BatchedMetaWorldEnv
+
+        return BatchedMetaWorldEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def make_env(
@@ -94,8 +103,11 @@ def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: d
     backend = env_kw.get("backend", "mujoco")
     check_backend("backend", backend, "sawyer")
     used = {k: v for k, v in env_kw.items() if k in ("max_episode_steps", "device")}
-    cls = BatchedMetaWorldEnv if backend == "batched" else MetaWorldEnv
-    return cls(beh.metaworld_task, num_envs=num_envs, seed=seed, **used)
+    if backend == "batched":
+        from selfexp.envs.metaworld_batched import BatchedMetaWorldEnv
+
+        return BatchedMetaWorldEnv(beh.metaworld_task, num_envs=num_envs, seed=seed, **used)
+    return MetaWorldEnv(beh.metaworld_task, num_envs=num_envs, seed=seed, **used)
 
 
 @torch.no_grad()
