@@ -12,14 +12,16 @@ each a subprocess with its own time limit out of the budget, its output in OUT/<
               at batch 32,768 from a device replay buffer, compiled, and one paper phase beside the authors'),
               its JSON in OUT/gpu_throughput.json
 OUT/summary.json holds each part's exit code and time. `--tiny` runs the same parts at 64 worlds and batch 1024
-with a 3-minute budget, to check the script on any machine (CPU included: the CUDA tests then skip).
+with a 15-minute budget, to check the script on any machine (CPU included: the CUDA tests then skip).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -53,15 +55,21 @@ print("jax devices", jax.devices())
 def run_part(name: str, cmd: list[str], out: Path, env: dict, limit_s: float) -> dict:
     """One part in a subprocess, stdout and stderr into OUT/<name>.txt; its exit code, or 'timeout'."""
     t0 = time.perf_counter()
-    print(f"== {name} (at most {limit_s:.0f} s): {' '.join(cmd)}", flush=True)
+    shown = " ".join("<script>" if "\n" in c else c for c in cmd)
+    print(f"== {name} (at most {limit_s:.0f} s): {shown}", flush=True)
     with open(out / f"{name}.txt", "w") as log:
+        # its own process group, so a part stopped at its limit takes its children (compile workers, the apps
+        # a test starts) with it; the group is ended after every part
+        proc = subprocess.Popen(
+            cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+        )
         try:
-            proc = subprocess.run(
-                cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, timeout=limit_s
-            )
-            rc: int | str = proc.returncode
+            rc: int | str = proc.wait(timeout=max(1.0, limit_s))
         except subprocess.TimeoutExpired:
             rc = "timeout"
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
     wall = time.perf_counter() - t0
     tail = (out / f"{name}.txt").read_text(errors="replace").splitlines()[-25:]
     print("\n".join(tail), flush=True)
@@ -75,13 +83,13 @@ def main() -> None:
     ap.add_argument("--wheelhouse", type=Path, default=ROOT / "wheelhouse")
     ap.add_argument("--no-install", action="store_true", help="use the running environment as it is")
     ap.add_argument(
-        "--budget-s", type=float, default=None, help="all parts together (default 480; --tiny 180)"
+        "--budget-s", type=float, default=None, help="all parts together (default 480; --tiny 900)"
     )
     ap.add_argument(
         "--tiny", action="store_true", help="64 worlds, batch 1024: a check that the script works"
     )
     a = ap.parse_args()
-    budget = a.budget_s or (180.0 if a.tiny else 480.0)
+    budget = a.budget_s or (900.0 if a.tiny else 480.0)
     deadline = time.perf_counter() + budget
     a.out.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, PYTHONUNBUFFERED="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
@@ -98,13 +106,13 @@ def main() -> None:
                 [py, "benchmarks/gpu_wheelhouse.py", "install", str(a.wheelhouse), "--target", str(site)],
                 a.out,
                 env,
-                min(120, deadline - time.perf_counter()),
+                0.25 * budget,
             )
         )
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), str(ROOT), env.get("PYTHONPATH")]))
     else:
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
-    parts.append(run_part("versions", [py, "-c", VERSIONS], a.out, env, 60))
+    parts.append(run_part("versions", [py, "-c", VERSIONS], a.out, env, 0.1 * budget))
     subprocess.run(
         ["nvidia-smi"], stdout=open(a.out / "nvidia-smi.txt", "w"), stderr=subprocess.STDOUT, check=False
     )
@@ -114,7 +122,7 @@ def main() -> None:
             [py, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", "-s", *CUDA_TESTS],
             a.out,
             env,
-            min(180, max(30, 0.3 * (deadline - time.perf_counter()))),
+            max(30, 0.35 * (deadline - time.perf_counter())),
         )
     )
     left = deadline - time.perf_counter() - 10
