@@ -6,7 +6,7 @@ paper phase's estimate, each part's output under OUT, in under 8 minutes, going 
 On the device machine (docs/gpu.md): `python3 benchmarks/gpu_check.py "$OUT"` with `wheelhouse` carried. Parts,
 each a subprocess with its own time limit out of the budget, its output in OUT/<part>.txt:
   install     benchmarks/gpu_wheelhouse.py install WHEELHOUSE --target (a temporary folder) and its check
-  versions    python, torch, jax, numpy, mujoco, torchrl; torch's GPU and jax's devices; nvidia-smi
+  versions    python, torch, jax, numpy, mujoco, torchrl; torch's GPU, jax's devices and nvidia-smi
   tests       the tests that need CUDA: the learner under torch's sync debug mode, MJX on the GPU against jax's CPU
   throughput  benchmarks/gpu_throughput.py (physics and env steps/s per backend at 1k-16k worlds, SAC updates/s
               at batch 32,768 from a device replay buffer, compiled, and one paper phase beside the authors'),
@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -49,6 +50,9 @@ for i in range(torch.cuda.device_count()):
     print(f"cuda:{i}", p.name, f"{p.total_memory / 2**30:.0f} GiB", f"{p.multi_processor_count} SMs")
 import jax
 print("jax devices", jax.devices())
+import shutil, subprocess
+smi = shutil.which("nvidia-smi")
+print(subprocess.run([smi], capture_output=True, text=True).stdout if smi else "nvidia-smi: not on this machine")
 """
 
 
@@ -113,9 +117,6 @@ def main() -> None:
     else:
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     parts.append(run_part("versions", [py, "-c", VERSIONS], a.out, env, 0.1 * budget))
-    subprocess.run(
-        ["nvidia-smi"], stdout=open(a.out / "nvidia-smi.txt", "w"), stderr=subprocess.STDOUT, check=False
-    )
     parts.append(
         run_part(
             "tests",
@@ -136,6 +137,7 @@ def main() -> None:
             max(30, left),
         )
     )  # fmt: skip
+    shutil.rmtree(site.parent, ignore_errors=True)
     (a.out / "summary.json").write_text(json.dumps({"budget_s": budget, "parts": parts}, indent=2) + "\n")
     for p in parts:
         print(

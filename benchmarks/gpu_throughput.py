@@ -31,6 +31,8 @@ except ImportError:  # imported as benchmarks.gpu_throughput
 AUTHORS_ENV_STEPS_PER_S = 104_000
 AUTHORS_UPDATES_PER_S = 13
 PHASE_ENV_STEPS = 250_000_000
+# with --budget-s: the share of it the env table may start rows in; the SAC updates' compile takes the rest
+ENV_SHARE = 0.5
 
 
 def _sync(device: torch.device) -> None:
@@ -133,7 +135,7 @@ def main() -> None:
         "--budget-s",
         type=float,
         default=None,
-        help="start no env row after 0.6 of these seconds, so the SAC updates are measured too",
+        help=f"start no env row after {ENV_SHARE} of these seconds, so the SAC updates are measured too",
     )
     ap.add_argument(
         "--tiny", action="store_true", help="64 worlds, batch 1024, 0.5 s x 1: a check on any machine"
@@ -158,8 +160,11 @@ def main() -> None:
     print(f"{'backend':8} {'worlds':>7} {'physics steps/s':>16} {'env steps/s':>12}  first step", flush=True)
     for n in a.worlds:
         for backend in a.backends:
-            if a.budget_s and time.perf_counter() - t_start > 0.6 * a.budget_s:
-                print(f"{backend:8} {n:>7}  skipped: past 0.6 of the {a.budget_s:.0f} s budget", flush=True)
+            if a.budget_s and time.perf_counter() - t_start > ENV_SHARE * a.budget_s:
+                print(
+                    f"{backend:8} {n:>7}  skipped: past {ENV_SHARE} of the {a.budget_s:.0f} s budget",
+                    flush=True,
+                )
                 result["env"].append({"backend": backend, "worlds": n, "skipped": "time budget"})
                 continue
             where = "cpu" if backend == "mujoco" else a.device
