@@ -61,3 +61,7 @@ hydra:
     dir: outputs/replay/${now:%Y-%m-%d_%H-%M-%S}
   job:
     chdir: false
+  callbacks:
+    # a refused command removes the folders Hydra made for it (selfexp/leftovers.py)
+    new_folders:
+      _target_: selfexp.leftovers.NewFolders

@@ -39,6 +39,10 @@ hydra:
     config:
       override_dirname:
         exclude_keys: [robot, curriculum, profile, logger, hydra/launcher, runs_root]
+  callbacks:
+    # a refused command removes the folders Hydra made for it (selfexp/leftovers.py)
+    new_folders:
+      _target_: selfexp.leftovers.NewFolders
 
 # watching a long run (selfexp/monitor.py): each new checkpoint analysed against the previous one in a
 # low-priority worker, into <run>/monitor.jsonl and the dashboard; true | false | null (= on unless logger=none)

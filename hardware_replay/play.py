@@ -19,6 +19,8 @@ from selfexp.sweeps import app_argv
 @hydra.main(config_path="../conf", config_name="replay", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     code = app.main(cfg)
+    if code == app.REFUSED:  # nothing moved and nothing was written: the log folder Hydra made goes too
+        app.discard_log_folder()
     if code:
         sys.exit(code)
 

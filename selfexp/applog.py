@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 
 
 class BelowWarning(logging.Filter):
@@ -23,3 +24,15 @@ class ConsoleFormatter(logging.Formatter):
         if record.levelno >= logging.WARNING:
             return f"{record.levelname}: {text}"
         return text
+
+
+class LogFile(logging.FileHandler):
+    """The job's log file. A full disk drops its lines quietly (the console shows them, and the app's own next
+    write ends the job in one line) instead of logging's many-line "--- Logging error ---" report per line."""
+
+    def handleError(self, record: logging.LogRecord) -> None:
+        from selfexp.io import is_disk_full
+
+        if is_disk_full(sys.exc_info()[1]):
+            return
+        super().handleError(record)

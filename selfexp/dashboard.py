@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import netrc
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 BACKENDS = ("wandb", "csv", "none")
+# W&B's writer (its service process) drops every record without a word once the disk is full, so each call that
+# hands W&B data first needs this much free where its files go, else the app ends in its one line (io.DiskFull)
+WANDB_MIN_FREE = 2**20
 
 
 @dataclass
@@ -76,9 +80,10 @@ def make_logger(
 
     log_dir = Path(log_dir)
     if cfg.backend == "csv":
-        logger = get_logger("csv", str(log_dir / "csv"), exp_name)
-        if config is not None:
-            logger.log_hparams(dict(config))
+        with _writing(log_dir / "csv", wandb=False):
+            logger = get_logger("csv", str(log_dir / "csv"), exp_name)
+            if config is not None:
+                logger.log_hparams(dict(config))
         return logger
     wandb_kwargs: dict[str, Any] = {
         "offline": cfg.mode == "offline" or (cfg.mode == "auto" and not wandb_credentials_present()),
@@ -92,15 +97,38 @@ def make_logger(
     }
     if cfg.entity:
         wandb_kwargs["entity"] = cfg.entity
-    return get_logger("wandb", str(log_dir), exp_name, wandb_kwargs=wandb_kwargs)
+    with _writing(log_dir, wandb=True):
+        return get_logger("wandb", str(log_dir), exp_name, wandb_kwargs=wandb_kwargs)
+
+
+@contextmanager
+def _writing(log_dir: str | os.PathLike, *, wandb: bool, need: int = 0) -> Iterator[None]:
+    """A full disk where the dashboard's files go is io.DiskFull: checked before handing W&B anything (it would
+    lose the records silently), caught from the CSV logger's own writes."""
+    from selfexp.io import disk_full_as_one_line, require_space
+
+    where = Path(log_dir) / "wandb" if wandb else Path(log_dir)
+    what = "writing the dashboard's files"
+    if wandb:
+        require_space(where, need + WANDB_MIN_FREE, what)
+    with disk_full_as_one_line(where, need or None, what):
+        yield
+
+
+def _logger_writing(logger, need: int = 0):
+    """_writing for an open TorchRL logger (its log_dir: the run or analysis folder for W&B, csv/<name> for CSV)."""
+    is_wandb = _is_wandb_run(getattr(logger, "experiment", None))
+    log_dir = getattr(logger, "log_dir", None)
+    return _writing(log_dir, wandb=is_wandb, need=need) if log_dir else nullcontext()
 
 
 def log_metrics(logger, metrics: Mapping[str, float], step: int) -> None:
     """Log a dict of scalars at `step` (no-op without a logger)."""
     if logger is None:
         return
-    for k, v in metrics.items():
-        logger.log_scalar(k, float(v), step=step)
+    with _logger_writing(logger):
+        for k, v in metrics.items():
+            logger.log_scalar(k, float(v), step=step)
 
 
 def log_summary(logger, metrics: Mapping[str, float]) -> None:
@@ -109,7 +137,8 @@ def log_summary(logger, metrics: Mapping[str, float]) -> None:
         return
     exp = getattr(logger, "experiment", None)
     if _is_wandb_run(exp):
-        exp.summary.update({k: float(v) for k, v in metrics.items()})
+        with _logger_writing(logger):
+            exp.summary.update({k: float(v) for k, v in metrics.items()})
     else:
         log_metrics(logger, metrics, step=0)
 
@@ -123,13 +152,15 @@ def log_images(logger, images: Mapping[str, str | os.PathLike], step: int | None
     if logger is None:
         return
     exp = getattr(logger, "experiment", None)
-    if _is_wandb_run(exp):
-        import wandb
+    need = sum(Path(v).stat().st_size for v in images.values() if Path(v).is_file())
+    with _logger_writing(logger, need):
+        if _is_wandb_run(exp):
+            import wandb
 
-        exp.log({k: wandb.Image(str(v)) for k, v in images.items()})
-    elif hasattr(logger, "log_str"):
-        for k, v in images.items():
-            logger.log_str(k, str(v), step=step or 0)
+            exp.log({k: wandb.Image(str(v)) for k, v in images.items()})
+        elif hasattr(logger, "log_str"):
+            for k, v in images.items():
+                logger.log_str(k, str(v), step=step or 0)
 
 
 def log_table(logger, name: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
@@ -140,7 +171,8 @@ def log_table(logger, name: str, columns: Sequence[str], rows: Sequence[Sequence
     if _is_wandb_run(exp):
         import wandb
 
-        exp.log({name: wandb.Table(columns=list(columns), data=[list(r) for r in rows])})
+        with _logger_writing(logger):
+            exp.log({name: wandb.Table(columns=list(columns), data=[list(r) for r in rows])})
 
 
 def finish(logger) -> None:

@@ -1,13 +1,14 @@
-"""Atomic file writes and pickle-free loading shared by every app."""
+"""Atomic file writes and pickle-free loading shared by every app; a full disk at any write is one DiskFull."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import secrets
 import shutil
 import stat
-from collections.abc import Iterator, Mapping
+from collections.abc import Collection, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,126 @@ from typing import Any
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
+
+# what a full disk or an exhausted quota looks like: OSError's errno, or the text of a library's own error type
+# (safetensors raises SafetensorError "... I/O error: No space left on device (os error 28)", not OSError)
+_DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT)
+_DISK_FULL_TEXTS = (
+    *(f"(os error {n})" for n in _DISK_FULL_ERRNOS),
+    *(os.strerror(n) for n in _DISK_FULL_ERRNOS),
+)
+
+
+def size_text(n: float) -> str:
+    """A byte count for a message: `512 B`, `0.6 MiB`, `14.0 TiB`."""
+    if n < 1024:
+        return f"{int(n)} B"
+    for unit in ("KiB", "MiB", "GiB", "TiB"):
+        n /= 1024
+        if n < 1024 or unit == "TiB":
+            return f"{n:.1f} {unit}"
+    raise AssertionError("unreachable")
+
+
+def free_bytes(path: str | os.PathLike) -> int | None:
+    """Free space of the file system holding `path` (or its nearest existing parent); None when unknown."""
+    p = Path(path).absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return shutil.disk_usage(p).free
+    except OSError:
+        return None
+
+
+def is_disk_full(exc: BaseException | None) -> bool:
+    """Whether `exc` (or an error it was raised from) says the disk or the user's quota is full."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, OSError) and exc.errno in _DISK_FULL_ERRNOS:
+            return True
+        if any(text in str(exc) for text in _DISK_FULL_TEXTS):
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+class DiskFull(OSError):
+    """A write that found no space left: one line naming the file, the space it needed and the space free."""
+
+    def __init__(self, path: str | os.PathLike, need: int | None = None, what: str = "writing it"):
+        self.path, self.need = Path(path), need
+        free = free_bytes(path)
+        needs = f"it needs about {size_text(need)}, " if need is not None else ""
+        frees = f"{size_text(free)} free" if free is not None else "free space unknown"
+        super().__init__(errno.ENOSPC, f"{path}: disk full while {what} ({needs}{frees})", str(path))
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+@contextmanager
+def disk_full_as_one_line(path: str | os.PathLike, need: int | None = None, what: str = "writing it"):
+    """Turn a full disk met inside the block (any library's error type) into DiskFull naming `path`."""
+    try:
+        yield
+    except DiskFull:
+        raise
+    except BaseException as exc:
+        if is_disk_full(exc):
+            raise DiskFull(path, need, what) from None
+        raise
+
+
+def require_space(path: str | os.PathLike, need: int, what: str) -> None:
+    """DiskFull unless `need` bytes are free where `path` is: for writers that would fail silently (W&B)."""
+    free = free_bytes(path)
+    if free is not None and free < need:
+        raise DiskFull(path, need, what)
+
+
+def append_line(path: str | os.PathLike, line: str) -> None:
+    """Append one line to a log file; a full disk leaves the file as it was (no torn line) and raises DiskFull."""
+    data = (line.rstrip("\n") + "\n").encode()
+    with disk_full_as_one_line(path, len(data)):
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            size = os.fstat(fd).st_size
+            try:
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(fd, view) :]
+                os.fsync(fd)
+            except BaseException:
+                os.ftruncate(fd, size)  # (truncating never needs space)
+                raise
+        finally:
+            os.close(fd)
+
+
+def existing_entries(root: str | os.PathLike) -> set[Path]:
+    """Every file and folder under `root`, `root` included: what a command found before it wrote anything."""
+    root = Path(root)
+    if not root.exists():
+        return set()
+    return {root, *root.rglob("*")}
+
+
+def remove_new_entries(
+    root: str | os.PathLike, before: set[Path], files: Collection[str] | None = None
+) -> None:
+    """Remove what was created under `root` (itself included) since `existing_entries` gave `before`: the new
+    files (only those named in `files`, when given) and the new folders left empty; never what was there then."""
+    root = Path(root)
+    for p in sorted(existing_entries(root) - before, key=lambda q: len(q.parts), reverse=True):
+        try:
+            if p.is_dir() and not p.is_symlink():
+                p.rmdir()  # only ever removes an empty folder
+            elif files is None or p.name in files:
+                p.unlink()
+        except OSError:
+            pass  # a folder that holds something else is left as it is
 
 
 def _fsync_dir(path: Path) -> None:
@@ -54,27 +175,29 @@ def temp_dir_beside(path: Path) -> Path:
 
 
 @contextmanager
-def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
-    """A temporary path beside `path`: renamed onto `path` when the block succeeds, removed when it fails."""
+def atomic_path(path: str | os.PathLike, suffix: str = ".tmp", need: int | None = None) -> Iterator[Path]:
+    """A temporary path beside `path`: renamed onto `path` when the block succeeds, removed when it fails; a full
+    disk raises DiskFull naming `path` and `need`, the bytes it takes."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_file_beside(path, suffix)
-    mode = stat.S_IMODE(tmp.stat().st_mode)
-    try:
-        yield tmp
-        # writers that replace the file (safetensors' save_file makes its own, mode 0600) get the umask's mode back
-        if tmp.exists() and stat.S_IMODE(tmp.stat().st_mode) != mode:
-            os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
+    with disk_full_as_one_line(path, need):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = temp_file_beside(path, suffix)
+        mode = stat.S_IMODE(tmp.stat().st_mode)
+        try:
+            yield tmp
+            # writers that replace the file (safetensors' save_file makes its own, mode 0600) get the umask's mode
+            if tmp.exists() and stat.S_IMODE(tmp.stat().st_mode) != mode:
+                os.chmod(tmp, mode)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        _fsync_dir(path.parent)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write `data` to `path` through a temporary file and a rename, so readers never see half a file."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+    with atomic_path(path, need=len(data)) as tmp, open(tmp, "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
@@ -108,7 +231,8 @@ def read_json(path: str | os.PathLike) -> Any:
 
 def save_tensors(path: str | os.PathLike, tensors: Mapping[str, torch.Tensor]) -> None:
     """Save a flat dict of tensors as safetensors, atomically."""
-    with atomic_path(path) as tmp:
+    need = sum(t.numel() * t.element_size() for t in tensors.values())
+    with atomic_path(path, need=need) as tmp:
         save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp))
 
 
@@ -125,7 +249,8 @@ def load_tensors(path: str | os.PathLike) -> dict[str, torch.Tensor]:
 
 def save_npz(path: str | os.PathLike, **arrays: np.ndarray) -> None:
     """Save arrays as an uncompressed .npz atomically (plain arrays only, loadable without pickle)."""
-    with atomic_path(path, suffix=".npz") as tmp:
+    need = sum(np.asarray(a).nbytes for a in arrays.values())
+    with atomic_path(path, suffix=".npz", need=need) as tmp:
         np.savez(tmp, **arrays)
 
 

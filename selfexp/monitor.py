@@ -25,6 +25,7 @@ from pathlib import Path
 
 from selfexp import dashboard, rundir
 from selfexp.config import MonitorConfig, TrainConfig
+from selfexp.io import DiskFull, append_line
 
 MONITOR_FILE = "monitor.jsonl"
 # the worker's nice level: the training loop keeps the cores; not SCHED_IDLE, which a run that keeps every core
@@ -189,11 +190,17 @@ class SelfMonitor:
         self._done = {(r["source"], r["target"]) for r in read_records(self.run_dir)}
         self._lock = threading.Lock()
         self._dropping = False
+        # a full disk met writing monitor.jsonl: raised in the training thread at the next phase or at close, so
+        # the app ends in its one line; the pair stays unwritten, and the resume analyses it again
+        self._disk_full: DiskFull | None = None
 
     def after_phase(self, manifest: dict) -> None:
-        """Submit the pairs the finished phase completed (and any a killed run left unanalysed); never raises."""
+        """Submit the pairs the finished phase completed (and any a killed run left unanalysed); raises only the
+        DiskFull a write of monitor.jsonl met."""
         if not self.active:
             return
+        if self._disk_full is not None:
+            raise self._disk_full
         try:
             ckpts = rundir.checkpoints(self.run_dir, status=rundir.CARRIED)
             for src, tgt in zip(ckpts, ckpts[1:], strict=False):
@@ -225,8 +232,11 @@ class SelfMonitor:
                 return
             record = fut.result()
             with self._lock:
-                with open(self.run_dir / MONITOR_FILE, "a") as fh:
-                    fh.write(json.dumps(record) + "\n")
+                try:
+                    append_line(self.run_dir / MONITOR_FILE, json.dumps(record))
+                except DiskFull as exc:
+                    self._disk_full = exc
+                    return
                 self._done.add(key)
             metrics = {"monitor/target_index": record["target_index"], "time/monitor_s": record["seconds"]}
             for layer, vals in record["layers"].items():
@@ -242,10 +252,10 @@ class SelfMonitor:
 
     def close(self, wait: bool = True) -> None:
         """Wait for the queued analyses and stop the worker; wait=False (an error or Ctrl-C) stops it at once,
-        and a resume analyses the pairs it dropped."""
+        and a resume analyses the pairs it dropped. wait=True raises the DiskFull a write of monitor.jsonl met."""
         if self._pool is None:
-            return
-        if wait:
+            pass
+        elif wait:
             if any(not f.done() for f in self._futures.values()):
                 self.echo("selfexp: monitor: waiting for the last analysis")
             self._pool.shutdown(wait=True)
@@ -258,6 +268,8 @@ class SelfMonitor:
             for proc in procs:
                 proc.terminate()
         self._pool = None
+        if wait and self._disk_full is not None:
+            raise self._disk_full
 
 
 def _finite(v) -> bool:

@@ -16,7 +16,6 @@ Nothing here is loaded with pickle.
 from __future__ import annotations
 
 import datetime as _dt
-import errno
 import os
 import shutil
 import typing
@@ -29,6 +28,7 @@ import numpy as np
 import torch
 
 from selfexp.io import (
+    DiskFull,
     atomic_publish_dir,
     atomic_write_bytes,
     atomic_write_json,
@@ -295,21 +295,13 @@ def write_checkpoint(
         atomic_publish_dir(tmp, final)
     except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
-        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        if isinstance(exc, DiskFull):  # named for the whole folder, with what all its files need
             tensors = [*actor.values(), *(critic or {}).values()]
             need = sum(t.numel() * t.element_size() for t in tensors)
             need += sum(np.asarray(a).nbytes for a in (reference or {}).values()) + 64 * 1024
-            free = shutil.disk_usage(run).free
-            raise RunDirError(
-                f"{final}: disk full while writing the checkpoint (it needs about {_mb(need)}, "
-                f"{_mb(free)} free); the manifest is intact: free some space and rerun the same command to resume"
-            ) from None
+            raise DiskFull(final, need, f"writing the checkpoint's {exc.path.name}") from None
         raise
     return final
-
-
-def _mb(n: int) -> str:
-    return f"{n / 2**20:.1f} MiB"
 
 
 def clean_partial(run: str | os.PathLike) -> None:

@@ -246,10 +246,13 @@ def test_leftover_temporary_manifests_are_removed_on_resume(run_copy):
 
 def test_disk_full_during_a_checkpoint_write_is_one_line_and_the_run_resumes(tmp_path):
     run = tmp_path / "run"
-    # the first checkpoint write finds the disk full (safetensors' writer raising ENOSPC)
+    # the first checkpoint write finds the disk full: safetensors raises its own error type, not OSError (the
+    # same for every writer on a real full disk: tests/test_faults_disk.py, where a tmpfs can be mounted)
     script = (
-        "import errno, runpy, sys, selfexp.io as io\n"
-        "def full(*a, **k): raise OSError(errno.ENOSPC, 'No space left on device')\n"
+        "import runpy, sys, selfexp.io as io\n"
+        "from safetensors import SafetensorError\n"
+        "def full(*a, **k):\n"
+        "    raise SafetensorError('Error while serializing: I/O error: No space left on device (os error 28)')\n"
         "io.save_file = full\n"
         f"sys.argv = [{str(ROOT / 'launch/train.py')!r}, *sys.argv[1:]]\n"
         "runpy.run_path(sys.argv[0], run_name='__main__')\n"
@@ -263,8 +266,11 @@ def test_disk_full_during_a_checkpoint_write_is_one_line_and_the_run_resumes(tmp
         timeout=300,
     )
     line = one_line_error(proc)
-    assert f"{run}/phases/p000_c00_walk_a0: disk full while writing the checkpoint (it needs about" in line
-    assert "MiB free); the manifest is intact" in line
+    assert (
+        f"{run}/phases/p000_c00_walk_a0: disk full while writing the checkpoint's actor.safetensors "
+        "(it needs about 653.6 KiB, " in line
+    )
+    assert "B free); the manifest is intact: free some space and rerun the same command to resume" in line
     assert not [p.name for p in (run / rundir.PHASES_DIR).iterdir()]  # no half-written folder
     assert rundir.read_manifest(run)["next_phase"] == 0
     train(run, check=True)

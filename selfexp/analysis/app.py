@@ -32,7 +32,7 @@ from selfexp.analysis.report import FigureEntry, build_report, html_table, verdi
 from selfexp.analysis.summary import delta_statistics, tau_summary_rows
 from selfexp.analysis.tables import csv_bytes, jsonable
 from selfexp.analysis.timing import StageTimer
-from selfexp.io import atomic_write_bytes, atomic_write_json
+from selfexp.io import DiskFull, atomic_write_bytes, atomic_write_json
 
 STATS_FILE = "stats.json"
 CHECKPOINT_TABLE = "checkpoints.csv"
@@ -367,6 +367,8 @@ def run_transfer_analysis(
             files[REPORT_FILE] = job.report_html.encode()
             for name, data in files.items():
                 atomic_write_bytes(out / name, data)
+        except DiskFull:
+            raise  # one line of its own (analysis.cli)
         except OSError as exc:
             raise AnalysisError(
                 f"cannot write the analysis outputs to {out} ({exc.strerror or exc}); "
@@ -471,6 +473,8 @@ def _report_html(cfg, stats, structure, runs, main, tau_rows, figures, config_ya
 def _write_outputs(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text) -> list[Path]:
     try:
         return _write_files(out, stats, ckpt_rows, trans_rows, tau_rows, figures, html_text)
+    except DiskFull:
+        raise  # one line of its own (analysis.cli)
     except OSError as exc:
         raise AnalysisError(
             f"cannot write the analysis outputs to {out} ({exc.strerror or exc}); "

@@ -38,4 +38,11 @@ class TauSweepCallback(Callback):
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         """Hydra hook: summarise every finished job of the sweep (needs two or more tau values)."""
-        write_tau_sweep(Path(str(config.hydra.sweep.dir)))
+        from selfexp.io import DiskFull
+
+        try:
+            write_tau_sweep(Path(str(config.hydra.sweep.dir)))
+        except DiskFull as exc:  # the jobs' own outputs are whole; only the sweep's summary is missing
+            raise SystemExit(
+                f"analysis: {exc}; the jobs' outputs are kept: free some space and rerun the same command"
+            ) from None

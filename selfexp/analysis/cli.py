@@ -17,6 +17,7 @@ from selfexp.analysis.app import REPORT_FILE, run_analysis
 from selfexp.analysis.config import AnalysisConfig
 from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.study import apply_study
+from selfexp.io import DiskFull, existing_entries, remove_new_entries
 from selfexp.rundir import RunDirError
 
 log = logging.getLogger("selfexp.analysis")
@@ -61,6 +62,7 @@ def run_job(cfg: DictConfig, output_dir: str, conf_dir: str, overrides: list[str
     """Analyse into `output_dir`, log the summary and the report's path; exit with one line or 130 on Ctrl-C."""
     out = Path(output_dir)
     runs_root = Path(str(cfg.get("runs_root", "runs")))
+    before = existing_entries(out)
     try:
         acfg = apply_study(to_analysis_config(cfg), conf_dir, overridden_keys(overrides))
         # the first Ctrl-C stops at the next checkpoint, the second at once (selfexp.interrupt)
@@ -69,6 +71,13 @@ def run_job(cfg: DictConfig, output_dir: str, conf_dir: str, overrides: list[str
     except (AnalysisError, RunDirError) as exc:
         remove_unwritten_output(out, runs_root, f"{job_name}.log")
         raise SystemExit(f"analysis: {exc}") from None
+    except DiskFull as exc:
+        # a job's outputs are whole or absent: what it wrote before the disk filled goes
+        remove_new_entries(out, before)
+        remove_unwritten_output(out, runs_root, f"{job_name}.log")
+        raise SystemExit(
+            f"analysis: {exc}; no output was kept: free some space and rerun the same command"
+        ) from None
     except BaseException as exc:
         if not interrupt.was_interrupted(exc):
             raise

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from selfexp import interrupt, rundir
+from selfexp import interrupt, memory, rundir
 from selfexp.analysis.activations import layer_activations, layer_state, load_policy
 from selfexp.analysis.discovery import CONTROL, RunInfo
 from selfexp.analysis.errors import AnalysisError
@@ -23,6 +23,7 @@ from selfexp.analysis.matching import PairMatch, combine_neighbours, match_layer
 from selfexp.analysis.states import pool_states, sample_states
 from selfexp.analysis.subnetworks import block_labels, block_sizes, display_order, self_mask
 from selfexp.analysis.timing import StageTimer
+from selfexp.memory import Need
 
 ALL_LAYERS = "all"
 
@@ -104,6 +105,14 @@ def counted_transitions(run: RunInfo, require_behavior_change: bool) -> list[tup
     return [(i, i + 1) for i in range(len(ck) - 1) if keep_all or ck[i].behavior != ck[i + 1].behavior]
 
 
+def structure_bytes(num_states: int, obs_dim: int, width: int, depth: int, layers: int) -> tuple[int, int]:
+    """compute_structure's peak memory, (host, device): the T sampled states (float32) and their indices (int64)
+    on the host; on the analysis device the states again, one checkpoint's activations of every hidden layer and
+    the analysed layers' T-long traces (float32) of the three checkpoints its window keeps."""
+    host = num_states * (8 + 4 * obs_dim)
+    return host, num_states * 4 * (obs_dim + width * (depth + 3 * layers))
+
+
 def compute_structure(
     runs: Sequence[RunInfo],
     *,
@@ -124,6 +133,19 @@ def compute_structure(
     depth = int(manifest0["network"]["depth"])
     layer_idx = resolve_layers(layers, depth)
     names = [f"hidden_{i}" for i in layer_idx]
+    host, traces = structure_bytes(
+        num_states,
+        int(manifest0["robot"]["obs_dim"]),
+        int(manifest0["network"]["width"]),
+        depth,
+        len(layer_idx),
+    )
+    key = f"num_states={num_states}"
+    too_big = memory.cannot_fit(
+        [Need(key, "the shared states", host), Need(key, "the shared states' traces", traces, str(device))]
+    )
+    if too_big:
+        raise AnalysisError(too_big)
     try:
         dev = torch.device(device)
         torch.empty(0, device=dev)

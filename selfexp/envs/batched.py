@@ -148,6 +148,11 @@ class BatchedMujocoEnv(EnvBase):
         self._setup_physics()
         self._setup_maths(seed)
 
+    def bytes_per_world(self) -> int:
+        """Host memory of one world's physics buffers (_setup_physics's arrays), for the size check at start-up."""
+        nstate, substeps, nsens = self.robot.nstate, self.cfg.substeps, self.robot.model.nsensordata
+        return 8 * (nstate * (1 + substeps) + substeps * (self._nu + nsens) + self._nv) + 4 * nstate
+
     def _setup_physics(self) -> None:
         """The physics state of every world and what steps it (a backend overrides this, `_physics_step`,
         `_stepped_state`, `_state_tensor` and `_write_states`)."""

@@ -132,6 +132,16 @@ def main(cfg: DictConfig) -> int:
         return INTERRUPTED
 
 
+def discard_log_folder() -> None:
+    """Remove the log folder Hydra made for this command (a refused one), unless it existed before."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from selfexp import leftovers
+
+    hc = HydraConfig.get()
+    leftovers.discard(hc.runtime.output_dir, f"{hc.job.name}.log")
+
+
 def run(cfg: ReplayAppConfig) -> int:
     """Run the app in the configured mode and return the process exit code."""
     return record(cfg) if cfg.mode == Mode.record else play(cfg)

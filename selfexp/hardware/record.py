@@ -28,6 +28,7 @@ from selfexp.hardware.errors import RecordError
 from selfexp.hardware.replay import plan
 from selfexp.hardware.safety import PreflightReport
 from selfexp.hardware.tape import Tape, make_meta, save_tape
+from selfexp.io import DiskFull
 
 
 @dataclass(frozen=True)
@@ -263,6 +264,8 @@ def record(
     tape.meta["preflight"] = report.lines()
     try:
         save_tape(path, tape)
+    except DiskFull as exc:
+        raise RecordError(f"{exc}; no tape was written: free some space and rerun the same command") from None
     except OSError as exc:
         raise RecordError(f"{path}: cannot write the tape ({exc.strerror or exc})") from None
     log(

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import errno
 import logging
-import os
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
 from selfexp.config import TrainConfig, refuse_unknown_keys
+from selfexp.io import DiskFull, is_disk_full
 
 log = logging.getLogger("selfexp.train")
 
@@ -32,6 +32,7 @@ def train(cfg: DictConfig) -> dict:
     from hydra.types import RunMode
 
     from selfexp import interrupt
+    from selfexp.memory import SizeTooBig
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
     from selfexp.training.interventions import InterventionError
@@ -52,13 +53,22 @@ def train(cfg: DictConfig) -> dict:
             runner = TransferRunner if tc.source is not None else CurriculumRunner
             return runner(tc, run_dir, group=group, echo=log.info).run()
     except SystemExit:
-        _discard_if_empty(run_dir)
+        discard(run_dir)
         raise
-    except (RunDirError, RunConfigMismatch, CompilerMissing, TransferSourceError, InterventionError) as exc:
+    except (
+        RunDirError,
+        RunConfigMismatch,
+        CompilerMissing,
+        TransferSourceError,
+        InterventionError,
+        SizeTooBig,
+    ) as exc:
         # problems the user can fix (a run directory of another run, no C++ compiler): one line, no traceback
-        _discard_if_empty(run_dir)
+        discard(run_dir)
         raise SystemExit(f"selfexp: {exc}") from None
     except OSError as exc:
+        if is_disk_full(exc):
+            raise _disk_full_exit(exc, run_dir) from None
         if exc.errno not in _USER_FIXABLE_ERRNOS:
             raise
         # a read-only or full file system: the file and the reason; the manifest is only ever replaced whole
@@ -67,6 +77,8 @@ def train(cfg: DictConfig) -> dict:
             f"selfexp: {where}{exc.strerror}; fix it and rerun the same command to resume"
         ) from None
     except BaseException as exc:
+        if is_disk_full(exc):  # a library's own error type for a full disk
+            raise _disk_full_exit(exc, run_dir) from None
         # a KeyboardInterrupt, or what a library made of one (see selfexp.interrupt)
         if not interrupt.was_interrupted(exc):
             raise
@@ -79,9 +91,21 @@ def train(cfg: DictConfig) -> dict:
 _USER_FIXABLE_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT)
 
 
-def _discard_if_empty(run_dir: Path) -> None:
-    """Remove the folder Hydra made for a command that was refused before writing anything into it."""
-    try:
-        os.rmdir(run_dir)  # only ever removes an empty folder
-    except OSError:
-        pass
+def _disk_full_exit(exc: BaseException, run_dir: Path) -> SystemExit:
+    """The one line for a full disk at any of the run's writers (selfexp.io.DiskFull names the file)."""
+    if not isinstance(exc, DiskFull):
+        exc = DiskFull(getattr(exc, "filename", None) or run_dir)
+    # the manifest and every checkpoint are only ever replaced whole, so the run resumes from its last phase
+    return SystemExit(
+        f"selfexp: {exc}; the manifest is intact: free some space and rerun the same command to resume"
+    )
+
+
+def discard(run_dir: Path) -> None:
+    """Remove what Hydra made for a command that was refused before it wrote anything (selfexp.leftovers)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from selfexp import leftovers
+
+    hc = HydraConfig.get()
+    leftovers.discard(run_dir, f"{hc.job.name}.log", first_job=int(hc.job.get("num", 0) or 0) == 0)

@@ -13,10 +13,11 @@ import numpy as np
 import torch
 import yaml
 
-from selfexp import continual_world, cores, dashboard, interrupt, rundir
+from selfexp import continual_world, cores, dashboard, interrupt, memory, rundir
 from selfexp.config import TrainConfig
 from selfexp.envs import BatchedMujocoEnv, deterministic_rollout
 from selfexp.io import load_tensors
+from selfexp.memory import Need, SizeTooBig
 from selfexp.monitor import SelfMonitor
 from selfexp.policy import PolicyNet
 from selfexp.runlock import RunLock
@@ -30,7 +31,7 @@ from selfexp.training.phase import (
     PhaseTrainer,
     threads_text,
 )
-from selfexp.training.sac import network_spec
+from selfexp.training.sac import network_spec, replay_buffer_bytes
 
 __all__ = ["AttemptResult", "CurriculumRunner", "RunConfigMismatch", "config_changes", "phase_seed"]
 
@@ -154,13 +155,37 @@ class CurriculumRunner:
         self.action_spec_1 = probe.action_spec
         self.control_dt = float(probe.control_dt)
         has_success = "episode_success" in probe.observation_spec.keys()
+        world_bytes = probe.bytes_per_world() if isinstance(probe, BatchedMujocoEnv) else 0
         probe.close()
         if cfg.plateau.pass_metric == "success" and not has_success:
             raise ValueError(
                 f"plateau.pass_metric=success: robot {cfg.robot.name!r} reports no task success; use return"
             )
         self.spec = network_spec(cfg.network, self.robot.obs_dim, self.robot.action_dim)
+        self._refuse_sizes_that_cannot_fit(world_bytes)
         self.trainer = PhaseTrainer(cfg, self.spec, self.device, echo=echo)
+
+    def _refuse_sizes_that_cannot_fit(self, world_bytes: int) -> None:
+        """SizeTooBig for a replay buffer or a number of worlds whose arrays cannot fit, before any file is written."""
+        p, obs, act = self.cfg.profile, self.robot.obs_dim, self.robot.action_dim
+        batch = replay_buffer_bytes(
+            p.num_envs * p.steps_per_batch, obs, act
+        )  # a collector batch, and its copy
+        worlds = f"profile.num_envs={p.num_envs}"
+        too_big = memory.cannot_fit(
+            [
+                Need(
+                    f"profile.buffer_size={p.buffer_size}",
+                    "the replay buffer",
+                    replay_buffer_bytes(p.buffer_size, obs, act),
+                    str(self.device),
+                ),
+                Need(worlds, f"the physics of {p.num_envs} worlds", p.num_envs * world_bytes),
+                Need(worlds, "their collector batches", 2 * batch, str(self.device)),
+            ]
+        )
+        if too_big:
+            raise SizeTooBig(too_big)
 
     # --------------------------------------------------------------------------------- environment
     def _make_env(
@@ -313,6 +338,9 @@ class CurriculumRunner:
         # monitor.self: each finished phase's checkpoint analysed against the previous one, in a background worker
         watch = SelfMonitor(self.cfg, self.run_dir, logger=self.logger, echo=self.echo)
         try:
+            watch.after_phase(
+                manifest
+            )  # the pairs an earlier command left unanalysed (killed, or a full disk)
             self._random_returns(manifest)
             while manifest["next_phase"] < self.total_phases:
                 interrupt.check()

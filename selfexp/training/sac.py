@@ -252,6 +252,13 @@ def make_agent(
     )
 
 
+def replay_buffer_bytes(size: int, obs_dim: int, act_dim: int) -> int:
+    """What make_replay_buffer's storage takes when full: per transition the observation, the next observation,
+    the action and the reward (float32) and the done, terminated and truncated flags (bool), the keys
+    selfexp.training.phase stores."""
+    return size * (4 * (2 * obs_dim + act_dim + 1) + 3)
+
+
 def make_replay_buffer(size: int, batch_size: int, device: torch.device) -> TensorDictReplayBuffer:
     """A fresh uniform replay buffer for one phase."""
     return TensorDictReplayBuffer(

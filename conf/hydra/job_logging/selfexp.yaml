@@ -23,7 +23,7 @@ handlers:
     level: WARNING
     stream: ext://sys.stderr
   file:
-    class: logging.FileHandler
+    class: selfexp.applog.LogFile
     formatter: stamped
     filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
     # created at the first message, so a command refused at start-up leaves no empty log behind
