@@ -38,8 +38,10 @@ _RB_KEYS = (
     ("next", "terminated"),
     ("next", "truncated"),
 )
-# TorchRL timeit sections of an attempt, logged as time/<name>_s (totals over the attempt)
-_TIMERS = ("collect", "update")
+# TorchRL timeit sections of an attempt, logged as time/<name>_s (totals over the attempt): the collector's batches
+# (policy and env steps), replay (extend, sample), the attempt's first SAC update (the loss's compile, once per
+# process), the other updates, and the host checks
+_TIMERS = ("collect", "replay", "first_update", "update", "checks")
 
 
 def checks_every_batch(device: torch.device) -> bool:
@@ -209,18 +211,21 @@ class PhaseTrainer:
             while True:
                 with timeit("collect"):
                     data = next(batches)
-                with timeit("update"):
-                    n = data.numel()
-                    steps += n
+                n = data.numel()
+                steps += n
+                with timeit("replay"):
                     episodes.add(data)
                     rb.extend(data.select(*_RB_KEYS).reshape(-1))
-                    if steps >= warmup and len(rb) >= p.batch_size:
-                        update_credit += p.updates_per_step * p.steps_per_batch
-                        while update_credit >= 1.0:
-                            losses = agent.update(rb.sample())
+                if steps >= warmup and len(rb) >= p.batch_size:
+                    update_credit += p.updates_per_step * p.steps_per_batch
+                    while update_credit >= 1.0:
+                        with timeit("replay"):
+                            batch = rb.sample()
+                        with timeit("update" if updates else "first_update"):
+                            losses = agent.update(batch)
                             hooks.after_optimizer_step(agent)
-                            updates += 1
-                            update_credit -= 1.0
+                        updates += 1
+                        update_credit -= 1.0
                 collector.update_policy_weights_()
                 bar.update(n)
                 interrupt.check()  # a Ctrl-C stops here, between batches (see selfexp.interrupt)
@@ -229,10 +234,11 @@ class PhaseTrainer:
                 log_due = steps - last_log >= p.log_every
                 if not (check_every_batch or log_due or steps >= max_steps):
                     continue  # no host check: the next batch queues behind this one's updates
-                returns, ended_successes = episodes.drain()
-                detector.add(returns)
-                successes.extend(ended_successes)
-                agent.raise_if_nonfinite()
+                with timeit("checks"):
+                    returns, ended_successes = episodes.drain()
+                    detector.add(returns)
+                    successes.extend(ended_successes)
+                    agent.raise_if_nonfinite()
                 if log_due:
                     last_log = steps
                     stats = detector.stats()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -451,7 +452,9 @@ class CurriculumRunner:
             result = self._train_attempt(
                 index, cycle, behavior, attempt, seed, actor_in, critic_in, manifest, hooks, budget
             )
+            clock = time.perf_counter()
             reference = self._reference(behavior, result.actor, seed)
+            seconds = {"time/reference_s": time.perf_counter() - clock}
             meta = {
                 "phase": index,
                 "cycle": cycle,
@@ -481,6 +484,7 @@ class CurriculumRunner:
                 "created": rundir.now_iso(),
                 **extra_meta,
             }
+            clock = time.perf_counter()
             rundir.write_checkpoint(
                 self.run_dir,
                 rel,
@@ -490,6 +494,7 @@ class CurriculumRunner:
                 reference=reference,
                 files=extra_files,
             )
+            seconds["time/checkpoint_s"] = time.perf_counter() - clock
             pending["attempts"].append(
                 {
                     "attempt": attempt,
@@ -504,7 +509,7 @@ class CurriculumRunner:
             manifest["total_env_steps"] += result.env_steps
             manifest["pending"] = pending
             rundir.write_manifest(self.run_dir, manifest)
-            self._log({"phase/attempt_success": float(result.status == rundir.SUCCESS)}, manifest)
+            self._log({"phase/attempt_success": float(result.status == rundir.SUCCESS), **seconds}, manifest)
             if result.status == rundir.SUCCESS:
                 break
             then = "retrying with a new seed" if attempt < self.max_retries else "no retries left"
