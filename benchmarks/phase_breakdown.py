@@ -196,10 +196,7 @@ def main() -> None:
         monitor_s = [rec["seconds"] for rec in read_records(runner.run_dir)]
     after = load()
     counters = {k: dict(v) for k, v in torch._dynamo.utils.counters.items()}
-    phases = [
-        {"behavior": ph["behavior"], "env_steps": ph["env_steps"], "wall_time_s": None}
-        for ph in manifest["phases"]
-    ]
+    phases = [{"behavior": ph["behavior"], "env_steps": ph["env_steps"]} for ph in manifest["phases"]]
     n_updates = len(UPDATE_MS)
     sorted_ms = sorted(UPDATE_MS)
     median_ms = statistics.median(UPDATE_MS) if UPDATE_MS else float("nan")

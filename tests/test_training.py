@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import signal
@@ -665,64 +666,6 @@ def test_sac_update_compiled_with_inductor_matches_eager(activation):
                    torch.device("cpu")).update(batch.clone())  # fmt: skip
 
 
-_FIRST_UPDATE = """
-import json, torch
-from torchrl.data import Bounded
-import torch._dynamo.utils as dynamo_utils
-from selfexp.config import NetworkConfig, SACConfig
-from selfexp.training.sac import make_agent, network_spec
-from tests.test_training import _sac_batch
-net = NetworkConfig(width=32)
-torch.manual_seed(1)
-agent = make_agent(net, SACConfig(compile=True, compile_backend="inductor"), network_spec(net, 36, 8),
-                   Bounded(-1.0, 1.0, shape=(1, 8)), torch.device("cpu"))
-torch.manual_seed(2)
-out = agent.update(_sac_batch())
-weights = torch.cat([p.detach().flatten() for p in agent.loss.parameters()])
-print(json.dumps({"losses": [float(out[k]) for k in ("loss_qvalue", "loss_actor", "loss_alpha")],
-                  "weights": weights.tolist(), **dynamo_utils.counters["aot_autograd"]}))
-"""
-
-
-@pytest.mark.slow
-def test_a_second_process_takes_the_compiled_update_from_the_cache(tmp_path):
-    """The SAC loss's compile is paid once per machine: a second process finds AOTAutograd's and inductor's
-    work in the compile cache, and its first update steps the weights exactly as the first process's did."""
-    from selfexp.training.compile import _cxx_compiler
-
-    if _cxx_compiler() is None:
-        pytest.skip("inductor needs a C++ compiler")
-    runs = []
-    for _ in range(2):
-        proc = subprocess.run([sys.executable, "-c", _FIRST_UPDATE], cwd=ROOT, capture_output=True, text=True,
-                              env=app_env(TORCHINDUCTOR_CACHE_DIR=str(tmp_path / "cache")), timeout=600)  # fmt: skip
-        assert proc.returncode == 0, proc.stderr
-        runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-    cold, warm = runs
-    assert cold.get("autograd_cache_hit", 0) == 0 and cold.get("autograd_cache_miss", 0) >= 1
-    assert warm.get("autograd_cache_hit", 0) >= 1 and warm.get("autograd_cache_miss", 0) == 0
-    assert warm["losses"] == cold["losses"] and warm["weights"] == cold["weights"]
-
-
-def test_compile_cache_lives_in_the_users_cache_folder(tmp_path, monkeypatch):
-    """PyTorch's compile cache goes under $XDG_CACHE_HOME/selfexp (not /tmp), unless the user named a folder or
-    the cache folder cannot be made (then torch's default stays)."""
-    from selfexp import persistent_compile_cache
-
-    monkeypatch.delenv("TORCHINDUCTOR_CACHE_DIR", raising=False)
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert persistent_compile_cache() == str(tmp_path / "selfexp" / "torchinductor")
-    assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == str(tmp_path / "selfexp" / "torchinductor")
-    assert (tmp_path / "selfexp" / "torchinductor").is_dir()
-    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path / "mine"))
-    assert persistent_compile_cache() == str(tmp_path / "mine")
-    monkeypatch.delenv("TORCHINDUCTOR_CACHE_DIR")
-    (tmp_path / "file").write_text("")
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "file"))  # a file where the folder would go
-    assert persistent_compile_cache() is None
-    assert "TORCHINDUCTOR_CACHE_DIR" not in os.environ
-
-
 def test_inductor_without_a_cxx_compiler_says_so_and_auto_falls_back(tmp_path):
     """No C++ compiler: sac.compile_backend=inductor stops at start-up with a one-line message, and the default
     `auto` compiles with aot_eager instead."""
@@ -855,3 +798,27 @@ def test_a_running_phase_follows_the_cores_other_jobs_leave_free(tmp_path, monke
         assert said == ["selfexp: other processes keep 1.0 cores busy: 1 thread from now on"]
     else:
         assert not made[0].adaptive and after == 2 and said == []
+
+
+def test_the_run_logs_where_each_attempts_time_went(smoke_run):
+    """The dashboard's time/ scalars: the phase's stages (collect, replay, first update, updates, host checks)
+    at every log interval (running totals of the attempt), and the reference episode's
+    and the checkpoint's time once per attempt."""
+    import csv
+
+    (scalars,) = (smoke_run / "csv").glob("*/scalars")
+    manifest = json.loads((smoke_run / "manifest.json").read_text())
+    attempts = sum(len(ph["attempts"]) for ph in manifest["phases"])
+
+    def rows(name: str) -> list[tuple[float, float]]:
+        with (scalars / "time" / f"{name}.csv").open() as f:
+            return [(float(step), float(v)) for step, v in csv.reader(f)]
+
+    stages = {k: rows(f"{k}_s") for k in ("collect", "replay", "first_update", "update", "checks")}
+    assert len({len(r) for r in stages.values()}) == 1 and len(stages["update"]) >= attempts
+    for r in stages.values():
+        assert all(v >= 0 and math.isfinite(v) for _, v in r)
+    # the first update (the loss's first call) is timed apart from the rest, and every attempt has one
+    assert sum(v > 0 for _, v in stages["first_update"]) >= attempts
+    for name in ("reference_s", "checkpoint_s"):
+        assert len(rows(name)) == attempts and all(v > 0 for _, v in rows(name))

@@ -426,10 +426,6 @@ class BatchedMujocoEnv(EnvBase):
         from torch._inductor import compile as inductor_compile
         from torch.fx.experimental.proxy_tensor import make_fx
 
-        from selfexp import persistent_compile_cache
-
-        persistent_compile_cache()
-
         # example inputs in `_compute`'s order (an action batch, then the buffers), cloned so tracing leaves the
         # env's own buffers untouched
         example = tuple(

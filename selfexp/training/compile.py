@@ -17,8 +17,6 @@ import functools
 
 import torch
 
-from selfexp import persistent_compile_cache
-
 aten = torch.ops.aten
 
 
@@ -75,29 +73,17 @@ def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
     only 8 action dimensions are live, which took ~1 ms of a 10 ms update at batch 1024. The noise is then
     also the same stream as eager PyTorch's for the same seed.
 
-    PyTorch's compile caches (inductor's FX graphs, AOTAutograd's traced and partitioned graphs) key their
-    entries with `cache_key_tag`, to which this compile adds a hash of our decompositions' and this backend's
-    source (AOTAutograd's key leaves the decomposition table out, so an entry of stock inductor could be reused
-    otherwise). A later process then skips AOTAutograd and inductor, and pays for TorchDynamo's trace only."""
+    AOTAutograd's cache is off for this compile, because its key does not include the decomposition table
+    and an entry from stock inductor could be reused. (On torch 2.14.1 neither cache takes this loss anyway:
+    AOTAutograd's bypasses graphs with an autograd.Function, TorchRL's safe tanh, and inductor's FX-graph cache
+    finds an unpicklable pybind11 function in its key; so each process compiles afresh, docs/benchmarks.md.)"""
     from torch._inductor.compile_fx import compile_fx
 
     with (
-        torch.compiler.config.patch(cache_key_tag=torch.compiler.config.cache_key_tag + _cache_tag()),
+        torch._functorch.config.patch(enable_autograd_cache=False),
         torch._inductor.config.patch(fallback_random=True),
     ):
         return compile_fx(gm, example_inputs, decompositions=_inductor_decompositions())
-
-
-@functools.cache
-def _cache_tag() -> str:
-    """What sets our compiles apart from stock inductor's, for the compile caches: a hash of the source of the
-    decompositions and of the backend that applies them."""
-    import hashlib
-    import inspect
-
-    fns = (threshold_backward_without_masks, leaky_relu_backward_without_masks, inductor_backend)
-    source = "".join(inspect.getsource(f) for f in fns)
-    return "selfexp-" + hashlib.sha256(source.encode()).hexdigest()[:16]
 
 
 def resolve_backend(backend: str) -> str:
@@ -118,5 +104,4 @@ def compile_loss(loss: torch.nn.Module, backend: str):
 
     dynamic=False: one batch size per run, so shapes are specialised instead of traced symbolically."""
     backend = resolve_backend(backend)
-    persistent_compile_cache()
     return torch.compile(loss, backend=inductor_backend if backend == "inductor" else backend, dynamic=False)
