@@ -666,6 +666,46 @@ def test_sac_update_compiled_with_inductor_matches_eager(activation):
                    torch.device("cpu")).update(batch.clone())  # fmt: skip
 
 
+_FIRST_UPDATE = """
+import json, torch
+from torchrl.data import Bounded
+import torch._dynamo.utils as dynamo_utils
+from selfexp.config import NetworkConfig, SACConfig
+from selfexp.training.sac import make_agent, network_spec
+from tests.test_training import _sac_batch
+net = NetworkConfig(width=32)
+torch.manual_seed(1)
+agent = make_agent(net, SACConfig(compile=True, compile_backend="inductor"), network_spec(net, 36, 8),
+                   Bounded(-1.0, 1.0, shape=(1, 8)), torch.device("cpu"))
+torch.manual_seed(2)
+out = agent.update(_sac_batch())
+weights = torch.cat([p.detach().flatten() for p in agent.loss.parameters()])
+print(json.dumps({"losses": [float(out[k]) for k in ("loss_qvalue", "loss_actor", "loss_alpha")],
+                  "weights": weights.tolist(), **dynamo_utils.counters["inductor"]}))
+"""
+
+
+@pytest.mark.slow
+def test_a_second_process_takes_the_compiled_update_from_the_cache(tmp_path):
+    """The SAC loss's inductor compile is paid once per machine: a second process finds both of its graphs
+    (forward and backward) in inductor's FX-graph cache, and its first update steps the weights exactly as the
+    first process's did."""
+    from selfexp.training.compile import _cxx_compiler
+
+    if _cxx_compiler() is None:
+        pytest.skip("inductor needs a C++ compiler")
+    runs = []
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-c", _FIRST_UPDATE], cwd=ROOT, capture_output=True, text=True,
+                              env=app_env(TORCHINDUCTOR_CACHE_DIR=str(tmp_path / "cache")), timeout=900)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    cold, warm = runs
+    assert cold.get("fxgraph_cache_miss", 0) >= 2 and cold.get("fxgraph_cache_bypass", 0) == 0
+    assert warm.get("fxgraph_cache_hit", 0) >= 2 and warm.get("fxgraph_cache_miss", 0) == 0
+    assert warm["losses"] == cold["losses"] and warm["weights"] == cold["weights"]
+
+
 def test_inductor_without_a_cxx_compiler_says_so_and_auto_falls_back(tmp_path):
     """No C++ compiler: sac.compile_backend=inductor stops at start-up with a one-line message, and the default
     `auto` compiles with aot_eager instead."""

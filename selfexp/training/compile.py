@@ -54,15 +54,11 @@ def leaky_relu_backward_without_masks(
     return torch.where(x > 0, grad, grad * negative_slope)
 
 
-@functools.cache
-def _inductor_decompositions() -> dict:
-    from torch._inductor.decomposition import select_decomp_table
-
-    return {
-        **select_decomp_table(),
-        aten.threshold_backward.default: threshold_backward_without_masks,
-        aten.leaky_relu_backward.default: leaky_relu_backward_without_masks,
-    }
+# our decompositions, in place of inductor's own for these ops while a loss compiles
+_OUR_DECOMPOSITIONS = {
+    aten.threshold_backward.default: threshold_backward_without_masks,
+    aten.leaky_relu_backward.default: leaky_relu_backward_without_masks,
+}
 
 
 def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
@@ -73,17 +69,36 @@ def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
     only 8 action dimensions are live, which took ~1 ms of a 10 ms update at batch 1024. The noise is then
     also the same stream as eager PyTorch's for the same seed.
 
-    AOTAutograd's cache is off for this compile, because its key does not include the decomposition table
-    and an entry from stock inductor could be reused. (On torch 2.14.1 neither cache takes this loss anyway:
-    AOTAutograd's bypasses graphs with an autograd.Function, TorchRL's safe tanh, and inductor's FX-graph cache
-    finds an unpicklable pybind11 function in its key; so each process compiles afresh, docs/benchmarks.md.)"""
+    Our decompositions go into inductor's own table (the one `fallback_random` selects) for the compile, not
+    through compile_fx's `decompositions=`: a table passed there is part of inductor's FX-graph cache key and
+    holds a pybind11 function that cannot be pickled, so the cache was bypassed and every process compiled
+    afresh. The cache keys carry a hash of our decompositions' source (`cache_key_tag`), so an entry of stock
+    inductor is never reused. AOTAutograd's cache stays off, as its key leaves the decompositions out (and it
+    bypasses this loss anyway on torch 2.14.1: TorchRL's safe tanh is an autograd.Function)."""
+    from unittest import mock
+
+    from torch._inductor import decomposition
     from torch._inductor.compile_fx import compile_fx
 
     with (
         torch._functorch.config.patch(enable_autograd_cache=False),
         torch._inductor.config.patch(fallback_random=True),
+        torch.compiler.config.patch(cache_key_tag=torch.compiler.config.cache_key_tag + _cache_tag()),
+        mock.patch.dict(decomposition.decompositions, _OUR_DECOMPOSITIONS),
     ):
-        return compile_fx(gm, example_inputs, decompositions=_inductor_decompositions())
+        return compile_fx(gm, example_inputs)
+
+
+@functools.cache
+def _cache_tag() -> str:
+    """What sets our compiles apart from stock inductor's, for the compile caches' keys: a hash of the source of
+    our decompositions and of the backend that applies them."""
+    import hashlib
+    import inspect
+
+    fns = (threshold_backward_without_masks, leaky_relu_backward_without_masks, inductor_backend)
+    source = "".join(inspect.getsource(f) for f in fns)
+    return "selfexp-" + hashlib.sha256(source.encode()).hexdigest()[:16]
 
 
 def resolve_backend(backend: str) -> str:
