@@ -16,13 +16,13 @@ import hashlib
 import io
 import json
 import os
-import pickle
 import re
 import warnings
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from pickle import UnpicklingError  # the error type of torch's weights-only unpickler; nothing here unpickles
 
 import numpy as np
 import torch
@@ -189,7 +189,7 @@ def _weights_only_load(data: bytes | Path, path: Path):
         ):  # torch warns about pickle protocols; the file is refused or read either way
             warnings.simplefilter("ignore", UserWarning)
             return torch.load(src, weights_only=True, map_location="cpu")
-    except (pickle.UnpicklingError, RuntimeError, AttributeError, ValueError, EOFError) as exc:
+    except (UnpicklingError, RuntimeError, AttributeError, ValueError, EOFError) as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
         why = next(
             (ln for ln in lines if "Unsupported global" in ln), lines[0] if lines else type(exc).__name__
