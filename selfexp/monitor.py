@@ -253,13 +253,11 @@ class SelfMonitor:
     def close(self, wait: bool = True) -> None:
         """Wait for the queued analyses and stop the worker; wait=False (an error or Ctrl-C) stops it at once,
         and a resume analyses the pairs it dropped. wait=True raises the DiskFull a write of monitor.jsonl met."""
-        if self._pool is None:
-            pass
-        elif wait:
+        if self._pool is not None and wait:
             if any(not f.done() for f in self._futures.values()):
                 self.echo("selfexp: monitor: waiting for the last analysis")
             self._pool.shutdown(wait=True)
-        else:
+        elif self._pool is not None:
             self._dropping = True
             self.logger = None  # the run's dashboard is being closed
             # Python >= 3.14 has terminate_workers(); before it, the pool's own table of its processes
