@@ -1,14 +1,16 @@
-"""Whether a change to the training code left the demo's learning as it was: train the smoke profile and a short
-demo-profile phase with the code of a source tree, fingerprint what the runs recorded, and compare two such
-fingerprints.
+"""Whether a change to the code left its behaviour as it was: train the smoke profile, a short demo-profile phase,
+a freeze and a lesion transfer from the smoke run and the arm's smoke run, analyse the smoke run, all with the code
+of one source tree; fingerprint what they recorded, and compare two such fingerprints.
 
     python benchmarks/same_learning.py record --tree . --out benchmarks/results/learning_new.json
     git archive <old> | tar -x -C /tmp/old && python benchmarks/same_learning.py record --tree /tmp/old --out old.json
     python benchmarks/same_learning.py compare old.json new.json
 
 A fingerprint is the SHA-256 of every checkpoint's safetensors files (weights, reference episode) and every
-value meta.json and the manifest record, less the clock's (wall time, dates). One learner thread (profile.threads=1)
-and no dashboard, so the runs are reproducible on one machine however loaded it is.
+value meta.json, intervention.json and the manifest record, less the clock's (wall time, dates) and the run's own
+paths, and the analysis's stats.json less its clock. One learner thread (profile.threads=1) and no dashboard, so
+the runs are reproducible on one machine however loaded it is (not across CPU models: record both fingerprints on
+the same machine).
 """
 
 from __future__ import annotations
@@ -18,15 +20,18 @@ import hashlib
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-# the runs: (name, overrides of launch/train.py)
+# the jobs: name -> (app, arguments); {smoke} is the smoke run's directory (so the jobs after it depend on it)
+TINY_TRANSFER = ["profile=smoke", "profile.transfer_steps=320", "intervention.num_states=2000"]
 RUNS = {
-    "smoke": ["profile=smoke"],
+    "smoke": ["launch/train.py", "profile=smoke"],
     "demo_phase": [
+        "launch/train.py",
         "profile=demo",
         "curriculum=walk_only",
         "profile.cycles=1",
@@ -34,50 +39,95 @@ RUNS = {
         "plateau.max_steps=12288",
         "profile.threads=1",
     ],
+    "freeze": ["launch/train.py", "-m", "+experiment=freeze", "source={smoke}", "seed=0", *TINY_TRANSFER],
+    "lesion": [
+        "launch/train.py",
+        "-m",
+        "+experiment=lesion",
+        "source={smoke}",
+        "seed=0",
+        "transfer.min_source_cycle=1",
+        "transfer.targets=[walk]",
+        *TINY_TRANSFER,
+    ],  # fmt: skip
+    "arm_smoke": [
+        "launch/train.py",
+        "robot=sawyer",
+        "profile=smoke",
+        "profile.cycles=1",
+        "plateau.max_steps=480",
+    ],
+    "analysis": ["analysis/run.py", "runs=[{smoke}]", "num_states=2000"],
 }
+# the jobs that need the smoke run
+NEEDS_SMOKE = {name for name, args in RUNS.items() if any("{smoke}" in a for a in args)}
 # what differs between two runs of the same code: the clock
-CLOCK_KEYS = {"wall_time_s", "created", "started", "updated", "finished", "at"}
+CLOCK_KEYS = {
+    "wall_time_s",
+    "created",
+    "started",
+    "updated",
+    "finished",
+    "at",
+    "seconds",
+    "timings",
+    "host",
+    "timing_s",
+}
+RECORDS = ("meta.json", "manifest.json", "intervention.json", "stats.json")
+# the temporary folder of one recording, as an absolute path or below a transfer sweep's folder
+TMP = re.compile(r"/?tmp/same_learning_[^/]+")
 
 
-def _strip_clock(value):
+def _normal(value):
+    """A record without what differs between two recordings of the same code: the clock and the temp folder."""
     if isinstance(value, dict):
-        return {k: _strip_clock(v) for k, v in value.items() if k not in CLOCK_KEYS}
+        return {TMP.sub("<root>", k): _normal(v) for k, v in value.items() if k not in CLOCK_KEYS}
     if isinstance(value, list):
-        return [_strip_clock(v) for v in value]
+        return [_normal(v) for v in value]
+    if isinstance(value, str):
+        return TMP.sub("<root>", value)
     return value
 
 
-def fingerprint(run_dir: Path) -> dict:
-    """SHA-256 of each safetensors file and the clock-free JSON records of one run directory."""
+def fingerprint(out_root: Path) -> dict:
+    """SHA-256 of each safetensors file and the clock-free JSON records under one job's output folder."""
     out: dict = {"files": {}, "records": {}}
-    for path in sorted(run_dir.rglob("*")):
-        rel = str(path.relative_to(run_dir))
+    for path in sorted(out_root.rglob("*")):
+        rel = str(path.relative_to(out_root))
         if path.suffix == ".safetensors":
             out["files"][rel] = hashlib.sha256(path.read_bytes()).hexdigest()
-        elif path.name in ("meta.json", "manifest.json"):
-            out["records"][rel] = _strip_clock(json.loads(path.read_text()))
-    return out
+        elif path.name in RECORDS:
+            out["records"][_dated(rel)] = json.loads(path.read_text())
+    return _normal(out)
+
+
+def _dated(rel: str) -> str:
+    """An analysis folder is named by its start time: key it by what follows."""
+    parts = Path(rel).parts
+    return str(Path("analysis", *parts[2:])) if parts[:1] == ("analysis",) else rel
 
 
 def record(tree: Path, out: Path, runs: list[str]) -> None:
     env = {**os.environ, "PYTHONPATH": str(tree), "WANDB_MODE": "offline", "WANDB_SILENT": "true"}
+    if NEEDS_SMOKE & set(runs) and "smoke" not in runs:
+        runs = ["smoke", *runs]
     result = {"tree": str(tree), "runs": {}}
     with tempfile.TemporaryDirectory(prefix="same_learning_") as tmp:
+        smoke = ""
         for name in runs:
             root = Path(tmp) / name
-            cmd = [
-                sys.executable,
-                str(tree / "launch/train.py"),
-                *RUNS[name],
-                "logger=none",
-                f"runs_root={root}",
-            ]
+            app, *args = RUNS[name]
+            args = [a.replace("{smoke}", smoke) for a in args]
+            cmd = [sys.executable, str(tree / app), *args, "logger=none", f"runs_root={root}"]
             print("running:", " ".join(cmd[1:]), flush=True)
             subprocess.run(cmd, env=env, cwd=tree, check=True, stdout=subprocess.DEVNULL)
-            (run_dir,) = {p.parent for p in root.rglob("manifest.json")}
-            result["runs"][name] = fingerprint(run_dir)
-            n = len(result["runs"][name]["files"])
-            print(f"  {name}: {n} safetensors files fingerprinted", flush=True)
+            if name == "smoke":
+                (run_dir,) = {p.parent for p in root.rglob("manifest.json")}
+                smoke = str(run_dir)
+            result["runs"][name] = fingerprint(root)
+            n, m = len(result["runs"][name]["files"]), len(result["runs"][name]["records"])
+            print(f"  {name}: {n} safetensors files and {m} records fingerprinted", flush=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {out}")
@@ -95,7 +145,7 @@ def _diff(a, b, where: str, found: list[str]) -> None:
 
 
 def compare(old: Path, new: Path) -> int:
-    a, b = json.loads(old.read_text()), json.loads(new.read_text())
+    a, b = (_normal(json.loads(p.read_text())) for p in (old, new))
     found: list[str] = []
     for name in sorted(set(a["runs"]) | set(b["runs"])):
         _diff(a["runs"].get(name), b["runs"].get(name), name, found)
@@ -104,7 +154,7 @@ def compare(old: Path, new: Path) -> int:
     files = sum(len(r["files"]) for r in a["runs"].values())
     print(
         f"{'identical' if not found else f'{len(found)} differences'}: {files} safetensors files and the "
-        f"meta.json/manifest values of {', '.join(sorted(a['runs']))}"
+        f"{'/'.join(RECORDS)} values of {', '.join(sorted(a['runs']))}"
     )
     return 1 if found else 0
 

@@ -48,14 +48,14 @@ def success_rate(
 def continual_world_metrics(run: str | Path, *, episodes: int = 10, seed: int = 0) -> dict:
     """Per-task success after every finished phase, and per cycle the average success and forgetting."""
     run = Path(run)
-    manifest = rundir.read_manifest(run)
-    tasks = list(dict.fromkeys(manifest["curriculum"]["behaviors"]))
-    steps = int(manifest["robot"]["max_episode_steps"])
-    per_cycle = len(manifest["curriculum"]["behaviors"])
+    manifest = rundir.read_run(run)
+    tasks = list(dict.fromkeys(manifest.curriculum["behaviors"]))
+    steps = int(manifest.robot["max_episode_steps"])
+    per_cycle = len(manifest.curriculum["behaviors"])
     rows, policy_ckpt = [], None
-    for phase in manifest["phases"]:
+    for phase in manifest.phases:
         # a reverted phase leaves the policy it started from
-        policy_ckpt = phase["checkpoint"] or policy_ckpt
+        policy_ckpt = phase.checkpoint or policy_ckpt
         if policy_ckpt is None:
             success = {t: float("nan") for t in tasks}
         else:
@@ -64,9 +64,7 @@ def continual_world_metrics(run: str | Path, *, episodes: int = 10, seed: int = 
                 t: success_rate(net, t, episodes=episodes, seed=seed + i, max_episode_steps=steps)
                 for i, t in enumerate(tasks)
             }
-        rows.append(
-            {"phase": phase["index"], "cycle": phase["cycle"], "behavior": phase["behavior"], **success}
-        )
+        rows.append({"phase": phase.index, "cycle": phase.cycle, "behavior": phase.behavior, **success})
     cycles = []
     for c in sorted({r["cycle"] for r in rows}):
         mine = [r for r in rows if r["cycle"] == c]
@@ -167,11 +165,11 @@ def forward_transfer(curve, *references) -> ForwardTransfer:
     return ForwardTransfer((auc - ref_auc) / (1.0 - ref_auc), auc, ref_auc, (lo, hi), n)
 
 
-def _attempt_meta(run: Path, phase: dict) -> tuple[Path, dict]:
+def _attempt_meta(run: Path, phase: rundir.PhaseRecord) -> tuple[Path, dict]:
     """meta.json of a phase's last attempt: the one it kept, where it kept one (its path and contents)."""
-    if not phase["attempts"]:
-        raise ValueError(f"{run}: phase {phase['index']} has no attempt")
-    path = run / phase["attempts"][-1]["checkpoint"] / rundir.META_FILE
+    if not phase.attempts:
+        raise ValueError(f"{run}: phase {phase.index} has no attempt")
+    path = run / phase.attempts[-1].checkpoint / rundir.META_FILE
     return path, read_json(path)
 
 
@@ -194,13 +192,13 @@ def reference_curves(references: Mapping[str, Path]) -> tuple[dict[str, dict[str
     left_out = []
     for label, run in references.items():
         try:
-            manifest = rundir.read_manifest(run)
-            tasks = sorted(set(manifest["curriculum"]["behaviors"]))
+            manifest = rundir.read_run(run)
+            tasks = sorted(set(manifest.curriculum["behaviors"]))
             if len(tasks) != 1:
                 raise ValueError(f"not a single-task run (it trains {', '.join(tasks)})")
-            if not manifest["phases"]:
+            if not manifest.phases:
                 raise ValueError("no finished phase")
-            path, meta = _attempt_meta(Path(run), manifest["phases"][0])
+            path, meta = _attempt_meta(Path(run), manifest.phases[0])
             if meta.get("incoming") is not None:
                 raise ValueError(f"its first phase started from {meta['incoming']}, not from scratch")
             by_task.setdefault(tasks[0], {})[label] = _curve_of(path, meta)
@@ -222,16 +220,16 @@ def forward_transfer_metrics(
     by_task, left_out = reference_curves({k: Path(v) for k, v in refs.items()})
     run = Path(run)
     per_cycle: dict[int, dict[str, dict]] = {}
-    for phase in rundir.read_manifest(run)["phases"]:
-        tasks = per_cycle.setdefault(int(phase["cycle"]), {})
-        if phase["behavior"] in tasks:
+    for phase in rundir.read_run(run).phases:
+        tasks = per_cycle.setdefault(phase.cycle, {})
+        if phase.behavior in tasks:
             continue  # a task's first phase in the cycle is the one that learns it
-        mine = by_task.get(phase["behavior"], {})
+        mine = by_task.get(phase.behavior, {})
         try:
             ft = forward_transfer(_curve_of(*_attempt_meta(run, phase)), *mine.values())
         except (OSError, ValueError) as exc:
             ft = ForwardTransfer(None, references=len(mine), reason=str(exc))
-        tasks[phase["behavior"]] = {"phase": phase["index"], **ft.to_dict()}
+        tasks[phase.behavior] = {"phase": phase.index, **ft.to_dict()}
     cycles = []
     for c, tasks in sorted(per_cycle.items()):
         values = {t: r["value"] for t, r in tasks.items() if r["value"] is not None}

@@ -18,9 +18,8 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import shutil
-import typing
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,12 +39,18 @@ from selfexp.io import (
     temp_dir_beside,
 )
 from selfexp.policy import NetworkSpec, PolicyNet
+from selfexp.records import (  # noqa: F401  (the contract's names, read as rundir.X by every app)
+    READABLE_VERSIONS,
+    RUN_KIND,
+    SCHEMA_VERSION,
+    PhaseRecord,
+    RunDirError,
+    RunManifest,
+    TransferEntry,
+    TransferMeta,
+    TransferRecord,
+)
 
-# 2: a transfer run's manifest has a "transfer" block and its phases an intervention.json (docs/interventions.md)
-SCHEMA_VERSION = 2
-# versions this selfexp reads: version 1 lacks only what version 2 added
-READABLE_VERSIONS = (1, 2)
-RUN_KIND = "selfexp-run"
 MANIFEST = "manifest.json"
 CONFIG_FILE = "config.yaml"
 # where runs made before the run kept its own config copy have it (Hydra rewrote it on every invocation)
@@ -63,10 +68,6 @@ FAILED = "failed"
 # (plateau.on_fail=accept, the arm's fixed-budget phases as in Continual World): the networks the analysis follows
 CARRIED = "carried"
 ACCEPTED_FAILED = "accepted_failed"
-
-
-class RunDirError(ValueError):
-    """A run directory or checkpoint that cannot be used, with the reason in the message."""
 
 
 def now_iso() -> str:
@@ -107,80 +108,15 @@ def is_run_dir(path: str | os.PathLike) -> bool:
     return manifest_path(path).is_file()
 
 
-_MISSING = object()
-
-
-def _type_name(types: tuple[type, ...]) -> str:
-    return " or ".join("null" if t is type(None) else t.__name__ for t in types)
-
-
-def _check_keys(d: Any, spec: Mapping[str, tuple[type, ...]], where: str) -> None:
-    """Every key of `spec` present in `d` with one of its types (bool never passes for int)."""
-    if not isinstance(d, dict):
-        raise RunDirError(f"{where} should be an object, not {type(d).__name__}")
-    for key, types in spec.items():
-        value = d.get(key, _MISSING)
-        if value is _MISSING:
-            raise RunDirError(f"{where} is missing key {key!r}")
-        ok = isinstance(value, types) and not (isinstance(value, bool) and bool not in types)
-        if not ok:
-            raise RunDirError(
-                f"{where} key {key!r} should be {_type_name(types)}, not {type(value).__name__} ({value!r:.40})"
-            )
-
-
-_INT, _STR, _OPT_STR = (int,), (str,), (str, type(None))
-_ROBOT_KEYS = {"name": _STR, "obs_dim": _INT, "action_dim": _INT, "joint_names": (list,)}
-_NETWORK_KEYS = {"obs_dim": _INT, "act_dim": _INT, "depth": _INT, "width": _INT, "activation": _STR}
-_CURRICULUM_KEYS = {"name": _STR, "behaviors": (list,), "cycles": _INT}
-_PHASE_KEYS = {"index": _INT, "cycle": _INT, "behavior": _STR, "status": _STR, "checkpoint": _OPT_STR,
-               "attempts": (list,)}  # fmt: skip
-_ATTEMPT_KEYS = {"attempt": _INT, "status": _STR, "checkpoint": _STR}
-
-
-@dataclass(frozen=True)
-class RunManifest:
-    """The typed record of a run's manifest.json: what every app may rely on (other keys are optional)."""
-
-    schema_version: int
-    kind: str
-    status: str
-    seed: int
-    robot: dict
-    network: dict
-    curriculum: dict
-    phases: list
-    next_phase: int
-    incoming: str | None
-
-    @classmethod
-    def from_dict(cls, d: Any, source: str | os.PathLike = MANIFEST) -> RunManifest:
-        """Check every required key and type, naming the first missing or wrong one (RunDirError)."""
-        where = f"{source}: manifest"
-        hints = typing.get_type_hints(cls)
-        spec = {f.name: typing.get_args(hints[f.name]) or (hints[f.name],) for f in fields(cls)}
-        _check_keys(d, {"kind": _STR, "schema_version": _INT}, where)
-        if d["kind"] != RUN_KIND:
-            raise RunDirError(f"{source}: not a selfexp run manifest (kind={d['kind']!r})")
-        if d["schema_version"] not in READABLE_VERSIONS:
-            raise RunDirError(
-                f"{source}: run directory schema version {d['schema_version']} is not supported "
-                f"(this selfexp reads versions {', '.join(map(str, READABLE_VERSIONS))})"
-            )
-        _check_keys(d, spec, where)
-        _check_keys(d["robot"], _ROBOT_KEYS, f"{where} robot")
-        _check_keys(d["network"], _NETWORK_KEYS, f"{where} network")
-        _check_keys(d["curriculum"], _CURRICULUM_KEYS, f"{where} curriculum")
-        for i, phase in enumerate(d["phases"]):
-            _check_keys(phase, _PHASE_KEYS, f"{where} phases[{i}]")
-            for j, attempt in enumerate(phase["attempts"]):
-                _check_keys(attempt, _ATTEMPT_KEYS, f"{where} phases[{i}].attempts[{j}]")
-        return cls(**{k: d[k] for k in spec})
+def read_run(run: str | os.PathLike) -> RunManifest:
+    """A run's manifest as its typed record (selfexp.records.RunManifest), checked as read_manifest checks it."""
+    return RunManifest.from_dict(read_manifest(run), str(manifest_path(run)))
 
 
 def read_manifest(run: str | os.PathLike) -> dict:
-    """Read a run's manifest and check it against RunManifest (kind, schema version, every required key and
-    type); a missing, truncated or incomplete manifest is one RunDirError line naming the file."""
+    """Read a run's manifest as plain data (the training loop's own, which it updates and writes back) and check
+    it against RunManifest (kind, schema version, every required key and type); a missing, truncated or
+    incomplete manifest is one RunDirError line naming the file."""
     run = Path(run)
     path = manifest_path(run)
     if not path.is_file():
@@ -191,7 +127,7 @@ def read_manifest(run: str | os.PathLike) -> dict:
         raise RunDirError(f"{exc} (a truncated or edited manifest)") from None
     except OSError as exc:
         raise RunDirError(f"{path}: unreadable manifest ({exc.strerror})") from None
-    RunManifest.from_dict(manifest, path)
+    RunManifest.from_dict(manifest, str(path))
     return manifest
 
 
@@ -325,21 +261,21 @@ def checkpoints(run: str | os.PathLike, *, status: str | None = SUCCESS) -> list
     job never sees a phase in the making. A committed folder without its actor or meta is a damaged run
     (RunDirError naming the file)."""
     run = Path(run)
-    manifest = read_manifest(run)
+    manifest = read_run(run)
     out: list[Checkpoint] = []
-    for phase in manifest["phases"]:
+    for phase in manifest.phases:
         if status == CARRIED:
-            wanted = phase["status"] == SUCCESS or phase.get("outcome") == ACCEPTED_FAILED
+            wanted = phase.status == SUCCESS or phase.outcome == ACCEPTED_FAILED
         else:
-            wanted = phase["status"] == status
+            wanted = phase.status == status
         if status is None:
-            attempts = phase["attempts"]
-        elif not wanted or phase.get("checkpoint") is None:
+            attempts = phase.attempts
+        elif not wanted or phase.checkpoint is None:
             continue
         else:
-            attempts = [a for a in phase["attempts"] if a["checkpoint"] == phase["checkpoint"]]
+            attempts = tuple(a for a in phase.attempts if a.checkpoint == phase.checkpoint)
         for a in attempts:
-            path = run / a["checkpoint"]
+            path = run / a.checkpoint
             for name in (ACTOR_FILE, META_FILE):
                 if not (path / name).is_file():
                     raise RunDirError(
@@ -350,23 +286,24 @@ def checkpoints(run: str | os.PathLike, *, status: str | None = SUCCESS) -> list
                 Checkpoint(
                     run=run,
                     path=path,
-                    index=int(phase["index"]),
-                    cycle=int(phase["cycle"]),
-                    behavior=str(phase["behavior"]),
-                    attempt=int(a["attempt"]),
-                    status=str(a["status"]),
+                    index=phase.index,
+                    cycle=phase.cycle,
+                    behavior=phase.behavior,
+                    attempt=a.attempt,
+                    status=a.status,
                     meta=meta,
                 )
             )
     return out
 
 
-def load_actor(path: str | os.PathLike, manifest: Mapping[str, Any] | None = None) -> PolicyNet:
-    """Rebuild the PolicyNet of a checkpoint folder from its run's manifest and weights."""
+def load_actor(path: str | os.PathLike, manifest: RunManifest | Mapping[str, Any] | None = None) -> PolicyNet:
+    """Rebuild the PolicyNet of a checkpoint folder from its run's manifest (typed or plain) and weights."""
     path = Path(path)
     if manifest is None:
-        manifest = read_manifest(path.parent.parent)
-    spec = NetworkSpec.from_dict(manifest["network"])
+        manifest = read_run(path.parent.parent)
+    network = manifest.network if isinstance(manifest, RunManifest) else manifest["network"]
+    spec = NetworkSpec.from_dict(network)
     state = load_tensors(path / ACTOR_FILE)
     net = PolicyNet(spec)
     try:

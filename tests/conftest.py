@@ -53,17 +53,37 @@ def run_app(script: str, *args: str, cwd: Path, timeout: float = 600, check: boo
     return proc
 
 
+def pytest_xdist_auto_num_workers(config) -> int:
+    """`-n auto`: one worker per core this process may use (the cgroup quota and affinity, as the apps count)."""
+    from selfexp.cores import allowed_cores
+
+    return allowed_cores()
+
+
 @pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory) -> Path:
-    """Path of a finished `launch/train.py profile=smoke` run directory (quadruped, walk->wiggle->bob x2)."""
-    root = tmp_path_factory.mktemp("smoke")
+def smoke_run(tmp_path_factory, worker_id) -> Path:
+    """Path of a finished `launch/train.py profile=smoke` run directory (quadruped, walk->wiggle->bob x2), made
+    once per test session: under pytest-xdist the first worker trains it and the others wait and read it."""
+    from filelock import FileLock
+
+    shared = tmp_path_factory.getbasetemp() if worker_id == "master" else tmp_path_factory.getbasetemp().parent
+    root = shared / "smoke"
     run_dir = root / "run"
-    run_app(
-        "launch/train.py",
-        "profile=smoke",
-        "logger=csv",
-        f"runs_root={root}",
-        f"hydra.run.dir={run_dir}",
-        cwd=root,
-    )
+    with FileLock(str(shared / "smoke.lock")):
+        if not (run_dir / "manifest.json").is_file() or rundir_status(run_dir) != "finished":
+            root.mkdir(exist_ok=True)
+            run_app(
+                "launch/train.py",
+                "profile=smoke",
+                "logger=csv",
+                f"runs_root={root}",
+                f"hydra.run.dir={run_dir}",
+                cwd=root,
+            )
     return run_dir
+
+
+def rundir_status(run_dir: Path) -> str:
+    import json
+
+    return json.loads((run_dir / "manifest.json").read_text()).get("status", "")

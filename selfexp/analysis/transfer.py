@@ -28,7 +28,6 @@ from selfexp.analysis.tables import csv_bytes, jsonable
 from selfexp.analysis.timing import StageTimer
 from selfexp.io import read_json
 
-TRANSFER_KEY = "transfer"
 RESULTS_FILE = "interventions.json"
 PAIRS_FILE = "pairs.csv"
 UNPAIRED_FILE = "unpaired.csv"
@@ -47,7 +46,6 @@ METRICS = {
     "steps_advantage": "steps advantage",
 }
 POOLED = "pooled"
-_META_KEYS = ("source_cycle", "source_behavior", "target", "intervention", "return_history")
 log = logging.getLogger(__name__)
 
 
@@ -98,14 +96,18 @@ class TransferJob:
     verdicts: list[str] = field(default_factory=list)
 
 
-def transfer_block(path: Path) -> dict | None:
-    """The manifest's "transfer" block of a run directory, or None for a training run."""
+def transfer_record(path: Path) -> rundir.TransferRecord | None:
+    """The manifest's typed `transfer` block of a run directory, or None for a training run."""
     try:
-        manifest = rundir.read_manifest(path)
+        return rundir.read_run(path).transfer
     except rundir.RunDirError as exc:
         raise AnalysisError(f"{path}: unreadable run directory ({exc})") from None
-    block = manifest.get(TRANSFER_KEY)
-    return block if isinstance(block, dict) else None
+
+
+def transfer_block(path: Path) -> dict | None:
+    """The `transfer` block as plain data (the tables' columns), or None for a training run."""
+    record = transfer_record(path)
+    return None if record is None else record.to_dict()
 
 
 def split_transfer_runs(paths: list[Path]) -> bool:
@@ -122,67 +124,48 @@ def split_transfer_runs(paths: list[Path]) -> bool:
     return False
 
 
-def _need(d: dict, key: str, where: Path, types: tuple) -> object:
-    if key not in d:
-        raise AnalysisError(
-            f"{where}: missing key {key!r} (a transfer's meta.json must have {', '.join(_META_KEYS)})"
-        )
-    v = d[key]
-    if not isinstance(v, types) or isinstance(v, bool):
-        raise AnalysisError(
-            f"{where}: key {key!r} has {v!r:.40}, expected {' or '.join(t.__name__ for t in types)}"
-        )
-    return v
-
-
 def load_transfers(path: Path) -> list[Transfer]:
     """Every finished transfer of one transfer run (the kept attempt of each phase; failed phases included)."""
     writer = runlock.active_writer(path)
     if writer:
         log.warning(f"{path} is still being written ({writer}); analysing what is finished so far")
-    manifest = rundir.read_manifest(path)
-    block = manifest[TRANSFER_KEY]
-    where = path / rundir.MANIFEST
-    for key, types in (("intervention", (str,)), ("family", (str,)), ("seed", (int,)), ("source_run", (str,)),
-                       ("budget_env_steps", (int,))):  # fmt: skip
-        _need(block, key, where, types)
+    manifest = rundir.read_run(path)
+    block = manifest.transfer
     out = []
-    for phase in manifest["phases"]:
-        rel = phase["checkpoint"] or (phase["attempts"][-1]["checkpoint"] if phase["attempts"] else None)
+    for phase in manifest.phases:
+        rel = phase.last_checkpoint
         if rel is None:
             continue
         meta_path = path / rel / rundir.META_FILE
         try:
-            meta = read_json(meta_path)
-        except (OSError, ValueError) as exc:
+            meta = rundir.TransferMeta.from_dict(read_json(meta_path), f"{meta_path}:")
+        except (OSError, ValueError) as exc:  # RunDirError is a ValueError: a missing or mistyped key
             raise AnalysisError(f"{meta_path}: unreadable transfer metadata ({exc})") from None
-        history = _need(meta, "return_history", meta_path, (list,))
-        if meta.get("intervention", block["intervention"]) != block["intervention"]:
+        if meta.intervention != block.intervention:
             raise AnalysisError(
-                f"{meta_path}: intervention {meta.get('intervention')!r} differs from the manifest's "
-                f"{block['intervention']!r}"
+                f"{meta_path}: intervention {meta.intervention!r} differs from the manifest's {block.intervention!r}"
             )
-        if not history:
+        if not meta.return_history:
             log.warning(f"{meta_path}: empty return_history; this transfer is left out")
             continue
-        h = np.asarray(history, dtype=float)
+        h = np.asarray(meta.return_history, dtype=float)
         if h.ndim != 2 or h.shape[1] != 2:
             raise AnalysisError(f"{meta_path}: return_history should be [[env_steps, return], ...]")
         out.append(
             Transfer(
                 run=path,
                 phase=rel,
-                intervention=str(block["intervention"]),
-                family=str(block["family"]),
-                seed=int(block["seed"]),
-                source_run=str(block["source_run"]),
-                source_checkpoint=str(meta.get("source_checkpoint", "")),
-                source_cycle=int(_need(meta, "source_cycle", meta_path, (int,))),
-                source_behavior=str(_need(meta, "source_behavior", meta_path, (str,))),
-                target=str(_need(meta, "target", meta_path, (str,))),
-                budget=int(block["budget_env_steps"]),
-                status=str(phase["status"]),
-                env_seed=meta.get("seed") if isinstance(meta.get("seed"), int) else None,
+                intervention=block.intervention,
+                family=block.family,
+                seed=block.seed,
+                source_run=block.source_run,
+                source_checkpoint=meta.source_checkpoint or "",
+                source_cycle=meta.source_cycle,
+                source_behavior=meta.source_behavior,
+                target=meta.target,
+                budget=block.budget_env_steps,
+                status=phase.status,
+                env_seed=meta.seed,
                 steps=h[:, 0],
                 returns=h[:, 1],
             )

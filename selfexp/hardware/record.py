@@ -74,7 +74,9 @@ class RangeExcursion:
         )
 
 
-def find_checkpoint(source: str | os.PathLike, phase: str = "last") -> tuple[rundir.Checkpoint, dict]:
+def find_checkpoint(
+    source: str | os.PathLike, phase: str = "last"
+) -> tuple[rundir.Checkpoint, rundir.RunManifest]:
     """The checkpoint named by a run directory plus a phase selector, or by a checkpoint folder."""
     path = Path(source)
     if not str(source):
@@ -86,7 +88,7 @@ def find_checkpoint(source: str | os.PathLike, phase: str = "last") -> tuple[run
             run, phase = path.parent.parent, path.name
         else:
             raise RecordError(f"{path}: neither a run directory nor a checkpoint folder of one")
-        manifest = rundir.read_manifest(run)
+        manifest = rundir.read_run(run)
         accepted = rundir.checkpoints(run)
         every = rundir.checkpoints(run, status=None)
     except rundir.RunDirError as exc:
@@ -106,7 +108,7 @@ def find_checkpoint(source: str | os.PathLike, phase: str = "last") -> tuple[run
     return found[-1], manifest
 
 
-def rollout_env(checkpoint: rundir.Checkpoint, manifest: dict) -> RolloutEnv:
+def rollout_env(checkpoint: rundir.Checkpoint, manifest: rundir.RunManifest) -> RolloutEnv:
     """The env the checkpoint was trained in, read from the run's saved training config.
 
     A run without a saved config (written by hand, or by a selfexp before configs were saved) falls back to
@@ -132,9 +134,9 @@ def rollout_env(checkpoint: rundir.Checkpoint, manifest: dict) -> RolloutEnv:
         raise RecordError(
             f"{path}: the run's saved training config does not fit this selfexp ({str(exc).strip().splitlines()[0]})"
         ) from None
-    if tc.robot.name != manifest["robot"]["name"]:
+    if tc.robot.name != manifest.robot["name"]:
         raise RecordError(
-            f"{path}: trained robot {tc.robot.name!r} differs from the manifest's {manifest['robot']['name']!r}"
+            f"{path}: trained robot {tc.robot.name!r} differs from the manifest's {manifest.robot['name']!r}"
         )
     if checkpoint.behavior not in tc.behaviors:
         raise RecordError(f"{path}: no config for behaviour {checkpoint.behavior!r} of {checkpoint.name}")
@@ -142,14 +144,18 @@ def rollout_env(checkpoint: rundir.Checkpoint, manifest: dict) -> RolloutEnv:
 
 
 def simulate(
-    checkpoint: rundir.Checkpoint, manifest: dict, steps: int, seed: int, env_settings: RolloutEnv
+    checkpoint: rundir.Checkpoint,
+    manifest: rundir.RunManifest,
+    steps: int,
+    seed: int,
+    env_settings: RolloutEnv,
 ) -> tuple[dict, float]:
     """The checkpoint's deterministic rollout in the env it was trained in (selfexp.envs)."""
     from selfexp.envs import deterministic_rollout, make_env
 
     policy = rundir.load_actor(checkpoint.path, manifest)
     env = make_env(
-        manifest["robot"]["name"], env_settings.behavior, num_envs=1, seed=seed, **env_settings.options
+        manifest.robot["name"], env_settings.behavior, num_envs=1, seed=seed, **env_settings.options
     )
     try:
         data = deterministic_rollout(env, policy, steps, seed)
@@ -225,12 +231,12 @@ def record(
         log(
             f"{checkpoint.run} is still being written ({writer}); recording {checkpoint.name}, finished so far"
         )
-    joint_names = tuple(manifest["robot"]["joint_names"])
+    joint_names = tuple(manifest.robot["joint_names"])
     hw_joints = robot_assets.constants(cfg.hardware_robot).JOINT_NAMES
     missing = [j for j in joint_names if j not in hw_joints]
     if missing:
         raise RecordError(
-            f"{checkpoint.path}: robot {manifest['robot']['name']!r} has joints with no counterpart on "
+            f"{checkpoint.path}: robot {manifest.robot['name']!r} has joints with no counterpart on "
             f"{cfg.hardware_robot}: {', '.join(missing)}"
         )
     cal: Calibration = load_calibration(calibration or bundled_calibration_path())
@@ -244,7 +250,7 @@ def record(
     )
     data, dt = rollout(checkpoint, manifest, cfg.steps, cfg.seed, env_settings)
     meta = make_meta(
-        manifest["robot"]["name"],
+        manifest.robot["name"],
         str(checkpoint.path.resolve()),
         hardware_robot=cfg.hardware_robot,
         behavior=checkpoint.behavior,

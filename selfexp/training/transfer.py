@@ -233,15 +233,12 @@ class TransferRunner(CurriculumRunner):
         }
 
     def _manifest_extra(self) -> dict:
-        return {
-            "transfer": {
-                "intervention": self.cfg.intervention.name,
-                "family": self.family,
-                "seed": self.cfg.seed,
-                "source_run": str(self.source_run),
-                "budget_env_steps": self.cfg.profile.transfer_steps,
-                "transfers": [
-                    {"source_checkpoint": t.source_rel, "target": t.target} for t in self.transfers
-                ],
-            }
-        }
+        record = rundir.TransferRecord(
+            intervention=self.cfg.intervention.name,
+            family=self.family,
+            seed=self.cfg.seed,
+            source_run=str(self.source_run),
+            budget_env_steps=self.cfg.profile.transfer_steps,
+            transfers=tuple(rundir.TransferEntry(t.source_rel, t.target) for t in self.transfers),
+        )
+        return {"transfer": record.to_dict()}
