@@ -271,8 +271,9 @@ def test_a_local_cores_sweep_whose_parent_dies_leaves_no_job_running_and_resumes
 
 def test_an_interrupted_transfer_sweep_resumes_and_counts_every_pair_once(smoke_run, tmp_path):
     root = tmp_path / "runs"
+    # the sources of the smoke run's last cycle (3 checkpoints x 2 targets a job), each transfer short
     cmd = [*TRAIN, "-m", "+experiment=freeze", f"source={smoke_run}", "seed=0-1", "profile=smoke", "logger=none",
-           f"runs_root={root}"]  # fmt: skip
+           "transfer.min_source_cycle=1", "profile.transfer_steps=320", f"runs_root={root}"]  # fmt: skip
     sweep = root / "transfers" / smoke_run.relative_to(smoke_run.anchor)
     first_job = sweep / "freeze_self" / "seed_0"
     proc = subprocess.Popen(
