@@ -19,16 +19,13 @@ from selfexp.envs.batched import check_backend
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
 from selfexp.policy import ACTIVATIONS, HEADS, INITS
 from selfexp.robots import CONES, TRAINABLE_ROBOTS
+from selfexp.seeds import SEED_LIMIT, SEEDING
 from selfexp.study import StudyConfig
 
 CARRY_MODES = ("actor", "actor_critic")
 COMPILE_BACKENDS = ("auto", "inductor", "aot_eager")
 ON_FAIL = ("revert", "accept")
 PASS_METRICS = ("return", "success")
-# `sequence`: every phase attempt's seed drawn from numpy's SeedSequence(seed) (independent streams across seeds);
-# `authors`: seed + 1000 cycle + 100 position + attempt (the authors' rule: neighbouring seeds share attempts)
-SEEDING = ("sequence", "authors")
-SEED_LIMIT = 2**32  # numpy's legacy seeding and MuJoCo's take 32-bit seeds
 
 
 def _require_choice(key: str, value: object, choices) -> None:

@@ -723,7 +723,7 @@ def test_inductor_without_a_cxx_compiler_says_so_and_auto_falls_back(tmp_path):
 
 
 def test_no_two_runs_of_a_seed_sweep_share_a_stream(smoke_run):
-    from selfexp.training.runner import baseline_seed, phase_seed
+    from selfexp.seeds import baseline_seed, phase_seed
 
     def streams(rule: str) -> list[int]:
         out = []

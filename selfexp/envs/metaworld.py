@@ -18,6 +18,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from selfexp.robots import METAWORLD_TASKS, SawyerArm
+from selfexp.seeds import world_seed
 
 # what Meta-World's own step allows before it refuses to go on without a reset (SawyerXYZEnv.max_path_length)
 MAX_PATH_LENGTH = 500
@@ -27,11 +28,6 @@ EPISODE_STEPS = 200
 CONTROL_DT = 0.0125
 # the reward's components Meta-World reports in `info`, logged beside the reward (never summed into it)
 INFO_TERMS = ("grasp_reward", "in_place_reward", "near_object", "grasp_success", "obj_to_target")
-
-
-def world_seed(seed: int, world: int) -> int:
-    """World `world`'s own 32-bit seed: SeedSequence(seed) with spawn key (world,), independent across worlds."""
-    return int(np.random.SeedSequence(seed, spawn_key=(world,)).generate_state(1, np.uint32)[0])
 
 
 def task_benchmark(task: str, seed: int):

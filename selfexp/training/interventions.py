@@ -19,10 +19,9 @@ from selfexp.analysis.states import pool_states, sample_states
 from selfexp.analysis.subnetworks import block_labels, self_mask
 from selfexp.config import InterventionConfig
 from selfexp.policy import PolicyNet
+from selfexp.seeds import pick_generator
 from selfexp.training.phase import PhaseHooks
 from selfexp.training.sac import SACAgent
-
-_SIDE = {"self": 0, "task": 1}
 
 
 class InterventionError(ValueError):
@@ -85,8 +84,8 @@ def select_units(
 ) -> Selection:
     """Draw N units per layer from the intervention's pool, N = min(|self|, |task|[, max_units]).
 
-    The draw of layer i is a prefix of one permutation of the pool from SeedSequence(pick_seed, spawn key
-    (source_index, i, side)), so a smaller N (a lesion's 40) takes the first units of the larger one's."""
+    The draw of layer i is a prefix of one permutation of the pool (selfexp.seeds.pick_generator), so a smaller
+    N (a lesion's 40) takes the first units of the larger one's."""
     sel = Selection(pools=pools)
     for i, p in pools.items():
         for side, units in (("self", p.self_units), ("task", p.task_units)):
@@ -98,8 +97,8 @@ def select_units(
                 )
         n = min(p.self_units.size, p.task_units.size, cfg.max_units or p.alive.size)
         units = p.self_units if cfg.subnetwork == "self" else p.task_units
-        seq = np.random.SeedSequence(cfg.pick_seed, spawn_key=(source_index, i, _SIDE[cfg.subnetwork]))
-        sel.selected[i] = np.random.default_rng(seq).permutation(units)[:n]
+        rng = pick_generator(cfg.pick_seed, source_index, i, cfg.subnetwork)
+        sel.selected[i] = rng.permutation(units)[:n]
     return sel
 
 

@@ -22,6 +22,7 @@ from selfexp.memory import Need, SizeTooBig
 from selfexp.monitor import SelfMonitor
 from selfexp.policy import PolicyNet
 from selfexp.runlock import RunLock
+from selfexp.seeds import baseline_seed, phase_seed
 from selfexp.training.compile import resolve_backend
 from selfexp.training.env import make_train_env
 from selfexp.training.phase import (
@@ -34,38 +35,11 @@ from selfexp.training.phase import (
 )
 from selfexp.training.sac import network_spec, replay_buffer_bytes
 
-__all__ = ["AttemptResult", "CurriculumRunner", "RunConfigMismatch", "config_changes", "phase_seed"]
+__all__ = ["AttemptResult", "CurriculumRunner", "RunConfigMismatch", "config_changes"]
 
 
 class RunConfigMismatch(ValueError):
     """The run directory holds a run of another robot, network, curriculum or seed."""
-
-
-def _spawned_seed(seed: int, *key: int) -> int:
-    """A 32-bit seed of its own stream: SeedSequence(seed) with a spawn key, independent across seeds and keys."""
-    return int(np.random.SeedSequence(seed, spawn_key=key).generate_state(1, np.uint32)[0])
-
-
-# first spawn-key word: which kind of seed, so a phase seed and a baseline seed never share a key
-_PHASE_KEY, _BASELINE_KEY = 0, 1
-
-
-def phase_seed(seed: int, cycle: int, position: int, attempt: int, rule: str = "sequence") -> int:
-    """The seed of one phase attempt (its env, collector, torch and reference episode).
-
-    `sequence`: drawn from SeedSequence(seed) with spawn key (cycle, position, attempt); `authors`: their
-    offset rule seed + 1000 cycle + 100 position + attempt, under which runs with neighbouring seeds share
-    attempts (seed 1's attempt 0 is seed 0's attempt 1)."""
-    if rule == "authors":
-        return seed + 1000 * cycle + 100 * position + attempt
-    return _spawned_seed(seed, _PHASE_KEY, cycle, position, attempt)
-
-
-def baseline_seed(seed: int, position: int, rule: str = "sequence") -> int:
-    """The seed of the random-policy baseline of the curriculum's `position`-th distinct behaviour."""
-    if rule == "authors":
-        return seed + 7
-    return _spawned_seed(seed, _BASELINE_KEY, position)
 
 
 # settings a resume may change: where and how the job runs, not what it trains (profile.cycles extends the run)

@@ -15,6 +15,7 @@ from selfexp import rundir
 from selfexp.analysis.errors import AnalysisError
 from selfexp.config import TrainConfig
 from selfexp.io import load_tensors
+from selfexp.seeds import lesion_seed, transfer_seed
 from selfexp.training.interventions import (
     FreezeUnits,
     InterventionError,
@@ -26,10 +27,8 @@ from selfexp.training.interventions import (
     select_units,
 )
 from selfexp.training.phase import NO_HOOKS, PhaseHooks
-from selfexp.training.runner import CurriculumRunner, PlannedPhase, _spawned_seed
+from selfexp.training.runner import CurriculumRunner, PlannedPhase
 
-# spawn-key word of transfer seeds (the curriculum runner's phase and baseline seeds use 0 and 1)
-_TRANSFER_KEY = 2
 INTERVENTION_FILE = "intervention.json"
 
 
@@ -165,7 +164,7 @@ class TransferRunner(CurriculumRunner):
 
     def attempt_seed(self, phase: PlannedPhase, attempt: int) -> int:
         t = self.transfers[phase.index]
-        return _spawned_seed(self.cfg.seed, _TRANSFER_KEY, t.source.index, t.target_position, attempt)
+        return transfer_seed(self.cfg.seed, t.source.index, t.target_position, attempt)
 
     def phase_inputs(self, manifest: dict, phase: PlannedPhase) -> tuple[dict | None, dict | None]:
         path = self.transfers[phase.index].source.path
@@ -183,9 +182,7 @@ class TransferRunner(CurriculumRunner):
         selected = self.selections[t.source.name].selected
         if kind == "freeze":
             return FreezeUnits(selected)
-        return LesionUnits(
-            selected, _spawned_seed(self.cfg.intervention.pick_seed, _TRANSFER_KEY, t.source.index)
-        )
+        return LesionUnits(selected, lesion_seed(self.cfg.intervention.pick_seed, t.source.index))
 
     def phase_budget(self, phase: PlannedPhase) -> int:
         return self.cfg.profile.transfer_steps
