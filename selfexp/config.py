@@ -21,6 +21,14 @@ from selfexp.policy import ACTIVATIONS, HEADS, INITS
 from selfexp.robots import CONES, TRAINABLE_ROBOTS
 from selfexp.seeds import SEED_LIMIT, SEEDING
 from selfexp.study import StudyConfig
+from selfexp.subnet.settings import (
+    SELECTION_DEFAULTS,
+    SUBNETWORK_SIDES,
+    SelectionSettings,
+    check_layers,
+    check_num_states,
+    check_tau,
+)
 
 CARRY_MODES = ("actor", "actor_critic")
 COMPILE_BACKENDS = ("auto", "inductor", "aot_eager")
@@ -339,19 +347,19 @@ TRANSFER_FAMILIES = ("freeze", "lesion")
 class InterventionConfig:
     """What a transfer does to its source checkpoint's actor, and how it selects the units (docs/interventions.md).
 
-    Selection is the analysis app's: the source run's reference states, dead units out, co-activation, the
-    |R| >= tau graph; self = its largest block, task = every other alive unit."""
+    Selection is the analysis app's (selfexp.subnet): the source run's reference states, dead units out,
+    co-activation, the |R| >= tau graph; self = its largest block, task = every other alive unit."""
 
     # none (the source model as it is) | freeze_self | freeze_task | lesion_self | lesion_task
     name: str = "none"
     # co-activation threshold of the selection (the authors' 0.70)
-    tau: float = 0.7
+    tau: float = SELECTION_DEFAULTS.tau
     # reference states T drawn from the source run's pooled reference episodes
-    num_states: int = 50_000
+    num_states: int = SELECTION_DEFAULTS.num_states
     # seed of that draw
-    states_seed: int = 0
+    states_seed: int = SELECTION_DEFAULTS.states_seed
     # a unit is dead when its activation std over the T states is <= min_std
-    min_std: float = 1e-5
+    min_std: float = SELECTION_DEFAULTS.min_std
     # hidden layers to intervene on (indices); null = every hidden layer
     layers: list[int] | None = None
     # units per layer: min(|self|, |task|), capped at max_units when set (lesion: 40, the authors' n_pick)
@@ -361,14 +369,15 @@ class InterventionConfig:
 
     def __post_init__(self) -> None:
         _require_choice("intervention.name", self.name, INTERVENTIONS)
-        _require_range("intervention.tau", self.tau, low=0, high=1, open_low=True)
-        _require_range("intervention.min_std", self.min_std, low=0)
-        if self.num_states < 1:
-            raise ValueError(f"intervention.num_states={self.num_states}: must be >= 1")
+        self.selection.check("intervention.")
         if self.max_units is not None and self.max_units < 1:
             raise ValueError(f"intervention.max_units={self.max_units}: must be >= 1 or null")
-        if self.layers is not None and (not self.layers or min(self.layers) < 0):
-            raise ValueError(f"intervention.layers={self.layers}: give hidden layer indices >= 0, or null")
+
+    @property
+    def selection(self) -> SelectionSettings:
+        """The selection settings of intervention.* (the flat keys users type)."""
+        layers = None if self.layers is None else tuple(self.layers)
+        return SelectionSettings(self.tau, self.num_states, self.states_seed, self.min_std, layers)
 
     @property
     def kind(self) -> str:
@@ -433,14 +442,11 @@ class MonitorConfig:
 
     def __post_init__(self) -> None:
         if self.tau is not None:
-            _require_range("monitor.tau", self.tau, low=0, high=1, open_low=True)
-        if self.num_states is not None and self.num_states < 2:
-            raise ValueError(f"monitor.num_states={self.num_states}: must be >= 2 (or null)")
-        _require_choice("monitor.subnetwork_side", self.subnetwork_side, ("target", "source"))
-        if self.layers is not None and (not self.layers or min(self.layers) < 0):
-            raise ValueError(
-                f"monitor.layers={self.layers}: must be a non-empty list of indices >= 0 (or null)"
-            )
+            check_tau("monitor.tau", self.tau)
+        if self.num_states is not None:
+            check_num_states("monitor.num_states", self.num_states)
+        _require_choice("monitor.subnetwork_side", self.subnetwork_side, SUBNETWORK_SIDES)
+        check_layers("monitor.layers", self.layers)
 
 
 @dataclass

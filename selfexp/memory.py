@@ -1,7 +1,7 @@
 """Sizes that cannot fit: what a command's arrays will take, against the memory this machine has available,
 refused in one line before anything is allocated or written. The estimates live beside what allocates
 (selfexp.training.sac.replay_buffer_bytes, BatchedMujocoEnv.bytes_per_world,
-selfexp.analysis.pipeline.structure_bytes); this module only compares them."""
+selfexp.subnet.structure.structure_bytes); this module only compares them."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 one (self size, self and task persistence, Δ of that transition, per hidden layer) in a low-priority worker
 process, and the numbers go to `<run>/monitor.jsonl` and the dashboard while training goes on.
 
-The numbers are the analysis library's (selfexp.analysis.pipeline) for a run made of just that pair: the
+The numbers are the analysis app's (selfexp.subnet.structure and .rows) for a run made of just that pair: the
 shared states are sampled from the pair's two reference episodes, so `python analysis/run.py runs=[<run>]` on
 a run holding exactly those two checkpoints, at the same tau, num_states and seed, gives the same numbers.
 """
@@ -26,6 +26,7 @@ from pathlib import Path
 from selfexp import dashboard, rundir
 from selfexp.config import MonitorConfig, TrainConfig
 from selfexp.io import DiskFull, append_line
+from selfexp.subnet.settings import SELECTION_DEFAULTS
 
 MONITOR_FILE = "monitor.jsonl"
 # the worker's nice level: the training loop keeps the cores; not SCHED_IDLE, which a run that keeps every core
@@ -39,7 +40,7 @@ log = logging.getLogger("selfexp.monitor")
 
 @dataclass(frozen=True)
 class PairSettings:
-    """The analysis settings of one monitored pair, resolved from monitor.* and the analysis app's defaults."""
+    """The analysis settings of one monitored pair, resolved from monitor.* and the selection's defaults."""
 
     tau: float
     num_states: int
@@ -50,10 +51,9 @@ class PairSettings:
 
 
 def settings_for(cfg: TrainConfig) -> PairSettings:
-    """monitor.* with its nulls filled: the study's tau in a study, else the analysis app's defaults."""
-    from selfexp.analysis.config import AnalysisConfig
-
-    m, a = cfg.monitor, AnalysisConfig()
+    """monitor.* with its nulls filled: the study's tau in a study, else the selection's (and analysis app's)
+    defaults."""
+    m, a = cfg.monitor, SELECTION_DEFAULTS
     tau = m.tau if m.tau is not None else (cfg.study.tau if cfg.study is not None else a.tau)
     return PairSettings(
         tau=float(tau),
@@ -73,15 +73,10 @@ def enabled(cfg: TrainConfig) -> bool:
 
 
 def analyse_pair(run_dir: str | os.PathLike, source: str, target: str, settings: PairSettings) -> dict:
-    """The analysis library's tables for the run's checkpoints `source` -> `target` (folders under phases/)."""
-    from selfexp.analysis.discovery import CONTINUAL, RunInfo, condition_of
-    from selfexp.analysis.pipeline import (
-        ALL_LAYERS,
-        checkpoint_rows,
-        compute_structure,
-        labels_for_tau,
-        transition_rows,
-    )
+    """The analysis app's tables for the run's checkpoints `source` -> `target` (folders under phases/)."""
+    from selfexp.subnet.rows import ALL_LAYERS, checkpoint_rows, labels_for_tau, transition_rows
+    from selfexp.subnet.runs import CONTINUAL, RunInfo, condition_of
+    from selfexp.subnet.structure import compute_structure
 
     start = time.perf_counter()
     run = Path(run_dir)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from omegaconf import OmegaConf
 
 from selfexp.robots import TRAINABLE_ROBOTS
+from selfexp.subnet.settings import SELECTION_DEFAULTS, check_tau
 
 SWEEP_RESOLVER = "selfexp.sweep"
 
@@ -30,7 +31,7 @@ class StudyConfig:
     # one run per seed and condition
     seeds: list[int] = field(default_factory=lambda: [0])
     # analysis: |R| >= tau links two units
-    tau: float = 0.7
+    tau: float = SELECTION_DEFAULTS.tau
     # analysis: transitions from this source cycle on enter the statistics; null = 30 % of the cycles
     min_source_cycle: int | None = None
 
@@ -43,8 +44,7 @@ class StudyConfig:
             )
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"study.seeds={self.seeds}: give one or more distinct seeds")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"study.tau={self.tau}: must lie in (0, 1]")
+        check_tau("study.tau", self.tau)
 
     @property
     def curricula(self) -> list[str]:

@@ -31,10 +31,10 @@ from torch.nn import functional as F
 from selfexp import rundir
 from selfexp.analysis.app import STATS_FILE, run_analysis
 from selfexp.analysis.config import AnalysisConfig, RolloutConfig
-from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.importers import build_policy, curriculum_name, default_cycles, import_runs, load_states
 from selfexp.dashboard import LoggerConfig
 from selfexp.policy import NetworkSpec
+from selfexp.subnet.errors import AnalysisError
 from tests.conftest import app_env
 
 REPO = Path(__file__).resolve().parents[1]

@@ -9,9 +9,9 @@ import pytest
 
 from selfexp.analysis.config import AnalysisConfig, validate
 from selfexp.analysis.discovery import ANALYSIS_MARKER, discover, find_run_dirs, newest_runs, resolve_runs
-from selfexp.analysis.errors import AnalysisError
-from selfexp.analysis.pipeline import compute_structure
 from selfexp.analysis.synthetic import SyntheticSpec, write_synthetic_run, write_synthetic_sweep
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.structure import compute_structure
 
 SMALL = dict(
     width=30, self_sizes=(10, 5), dead_units=(0, 2), task_blocks=2, cycles=1, states_per_checkpoint=100

@@ -14,11 +14,11 @@ import pytest
 
 from selfexp import rundir
 from selfexp.analysis import AnalysisConfig, run_analysis
-from selfexp.analysis.config import STATE_POOLS
-from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.study import load_variants
 from selfexp.analysis.synthetic import SyntheticSpec, write_synthetic_run
 from selfexp.dashboard import LoggerConfig
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.settings import STATE_POOLS
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = dict(width=40, self_sizes=(16, 8), dead_units=(0, 2), task_blocks=2, cycles=3)

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from selfexp.analysis.activations import LayerState, cross_cosine, layer_state
-from selfexp.analysis.errors import AnalysisError
-from selfexp.analysis.matching import combine_neighbours, match_layers, percent_change
-from selfexp.analysis.pipeline import needed_pairs, pairings_of
-from selfexp.analysis.states import sample_states
-from selfexp.analysis.subnetworks import block_labels, block_sizes, display_order, self_mask
+from selfexp.subnet.activations import LayerState, cross_cosine, layer_state
+from selfexp.subnet.blocks import block_labels, block_sizes, display_order, self_mask
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.matching import combine_neighbours, match_layers, percent_change
+from selfexp.subnet.states import sample_states
+from selfexp.subnet.structure import needed_pairs, pairings_of
 
 
 def block_diagonal(sizes: list[int], within: float = 0.9, between: float = 0.1) -> np.ndarray:

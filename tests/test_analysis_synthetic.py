@@ -8,10 +8,11 @@ import torch
 
 from selfexp import rundir
 from selfexp.analysis.discovery import discover
-from selfexp.analysis.pipeline import checkpoint_rows, compute_structure, labels_for_tau, transition_rows
-from selfexp.analysis.subnetworks import self_mask
 from selfexp.analysis.summary import delta_statistics
 from selfexp.analysis.synthetic import SyntheticSpec, write_synthetic_run
+from selfexp.subnet.blocks import self_mask
+from selfexp.subnet.rows import checkpoint_rows, labels_for_tau, transition_rows
+from selfexp.subnet.structure import compute_structure
 
 SCOPES = ["hidden_0", "hidden_1", "all"]
 

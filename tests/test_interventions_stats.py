@@ -21,9 +21,9 @@ from selfexp import rundir
 from selfexp.analysis import interventions as I
 from selfexp.analysis import transfer as T
 from selfexp.analysis.config import AnalysisConfig
-from selfexp.analysis.errors import AnalysisError
 from selfexp.io import atomic_write_json
 from selfexp.policy import NetworkSpec, PolicyNet
+from selfexp.subnet.errors import AnalysisError
 from tests.conftest import run_app
 from tests.test_analysis_dashboard import wandb_records
 

@@ -12,19 +12,12 @@ import torch
 from tensordict import TensorDict
 
 from selfexp import rundir
-from selfexp.analysis.activations import layer_activations, layer_state, load_policy
-from selfexp.analysis.subnetworks import block_labels, block_sizes
 from selfexp.config import InterventionConfig, NetworkConfig, SACConfig
 from selfexp.io import load_tensors
-from selfexp.training.interventions import (
-    FreezeUnits,
-    InterventionError,
-    LayerPools,
-    layer_pools,
-    lesion,
-    reference_states,
-    select_units,
-)
+from selfexp.subnet.activations import layer_activations, layer_state, load_policy
+from selfexp.subnet.blocks import block_labels, block_sizes
+from selfexp.subnet.selection import LayerPools, layer_pools, reference_states
+from selfexp.training.interventions import FreezeUnits, InterventionError, lesion, select_units
 from tests.conftest import run_app
 
 # a transfer a few collector batches long: 160 random-action warm-up steps, then updates
@@ -75,9 +68,9 @@ def test_an_empty_pool_is_refused_in_one_line(empty):
 def test_pools_on_a_real_checkpoint_are_the_analysis_blocks(smoke_run):
     manifest = rundir.read_manifest(smoke_run)
     cfg = InterventionConfig(name="freeze_self", num_states=3000)
-    states = reference_states(smoke_run, cfg, manifest["robot"]["obs_dim"])
+    states = reference_states(smoke_run, cfg.selection, manifest["robot"]["obs_dim"])
     ckpt = rundir.checkpoints(smoke_run)[-1]
-    pools = layer_pools(ckpt, manifest, states, cfg, [0, 1])
+    pools = layer_pools(ckpt, manifest, states, cfg.selection, [0, 1])
     acts = layer_activations(load_policy(ckpt, manifest), states, [0, 1])
     for i, p in pools.items():
         st = layer_state(acts[i], cfg.min_std, "x")

@@ -2,6 +2,6 @@
 
 from selfexp.analysis.app import AnalysisResult, run_analysis
 from selfexp.analysis.config import AnalysisConfig, VariantConfig
-from selfexp.analysis.errors import AnalysisError
+from selfexp.subnet.errors import AnalysisError
 
 __all__ = ["AnalysisConfig", "AnalysisError", "AnalysisResult", "VariantConfig", "run_analysis"]

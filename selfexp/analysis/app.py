@@ -17,23 +17,18 @@ from selfexp.analysis import figures as F
 from selfexp.analysis import importers, transfer
 from selfexp.analysis import robustness as R
 from selfexp.analysis.comparison import compare_conditions, table_rows, terminal_summary
-from selfexp.analysis.config import STATE_POOLS, AnalysisConfig, VariantConfig, validate
-from selfexp.analysis.discovery import ANALYSIS_MARKER, CONTINUAL, CONTROL, RunInfo, discover, resolve_runs
-from selfexp.analysis.errors import AnalysisError
-from selfexp.analysis.pipeline import (
-    ALL_LAYERS,
-    Structure,
-    checkpoint_rows,
-    compute_structure,
-    display_orders,
-    labels_for_tau,
-    transition_rows,
-)
+from selfexp.analysis.config import AnalysisConfig, VariantConfig, validate
+from selfexp.analysis.discovery import ANALYSIS_MARKER, discover, resolve_runs
 from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
 from selfexp.analysis.summary import delta_statistics, tau_summary_rows
 from selfexp.analysis.tables import csv_bytes, jsonable
-from selfexp.analysis.timing import StageTimer
 from selfexp.io import DiskFull, atomic_write_bytes, atomic_write_json
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.rows import ALL_LAYERS, checkpoint_rows, display_orders, labels_for_tau, transition_rows
+from selfexp.subnet.runs import CONTINUAL, CONTROL, RunInfo
+from selfexp.subnet.settings import STATE_POOLS
+from selfexp.subnet.structure import Structure, compute_structure
+from selfexp.timing import StageTimer
 
 STATS_FILE = "stats.json"
 CHECKPOINT_TABLE = "checkpoints.csv"

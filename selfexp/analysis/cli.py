@@ -15,10 +15,10 @@ from omegaconf import DictConfig, OmegaConf
 from selfexp import interrupt
 from selfexp.analysis.app import REPORT_FILE, run_analysis
 from selfexp.analysis.config import AnalysisConfig
-from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.study import apply_study, load_variants
 from selfexp.io import DiskFull, existing_entries, remove_new_entries
 from selfexp.rundir import RunDirError
+from selfexp.subnet.errors import AnalysisError
 
 log = logging.getLogger("selfexp.analysis")
 

@@ -15,8 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats as sps
 
-from selfexp.analysis.discovery import CONTINUAL, RunInfo
-from selfexp.analysis.pipeline import ALL_LAYERS
+from selfexp.subnet.rows import ALL_LAYERS
+from selfexp.subnet.runs import CONTINUAL, RunInfo
 
 RUN_METRICS = ("delta", "self_size", "task_size", "self_persistence", "task_persistence")
 # the power a study should have to detect the observed difference (the usual 80 %), at the verdicts' level

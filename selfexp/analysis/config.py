@@ -12,15 +12,17 @@ from dataclasses import dataclass, field
 from hydra.core.config_store import ConfigStore
 
 from selfexp import dashboard
-from selfexp.analysis.errors import AnalysisError
 from selfexp.dashboard import LoggerConfig
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.settings import (
+    SELECTION_DEFAULTS,
+    STATE_POOLS,
+    SUBNETWORK_SIDES,
+    SelectionSettings,
+    check_tau,
+)
 
-SUBNETWORK_SIDES = ("target", "source")
 CHECKPOINT_MATCHINGS = ("one_sided", "two_neighbour")
-# where the shared reference states come from: the union of every analysed run's reference episodes, each run
-# its own, the continual runs' only (the authors' notebooks analysed the controls on the continual pool too), or
-# the runs named in `state_pool_runs`
-STATE_POOLS = ("all", "own", "continual", "named")
 
 
 @dataclass
@@ -85,13 +87,13 @@ class AnalysisConfig:
     activation: str | None = None
     rollout: RolloutConfig = field(default_factory=RolloutConfig)
     # co-activation threshold: units i, j are linked when |R_ij| >= tau
-    tau: float = 0.7
+    tau: float = SELECTION_DEFAULTS.tau
     # extra tau values analysed in the same job for the sensitivity figures S1/S2 (tau itself is always included)
     tau_sweep: list[float] = field(default_factory=list)
     # hidden layer indices to analyse; null = every hidden layer of the network
     layers: list[int] | None = None
     # number of shared reference states T sampled from the pooled reference episodes
-    num_states: int = 50_000
+    num_states: int = SELECTION_DEFAULTS.num_states
     # which runs' reference episodes form the pool the T states are drawn from (STATE_POOLS): `all` analysed runs,
     # each run its `own`, the `continual` runs only (the notebooks' choice), or the `named` runs of state_pool_runs
     state_pool: str = "all"
@@ -105,7 +107,7 @@ class AnalysisConfig:
     # seed of the state sampling and of the bootstrap
     seed: int = 0
     # a unit is dead when the std of its post-activation output over the T states is <= min_std
-    min_std: float = 1e-5
+    min_std: float = SELECTION_DEFAULTS.min_std
     # a transition enters the statistics when its source cycle (as numbered in the manifest, from 0) is >= this;
     # null = 30 % of the runs' cycles, rounded down (the paper's 15 of 50; 0 for the 2-cycle demo)
     min_source_cycle: int | None = None
@@ -135,14 +137,18 @@ class AnalysisConfig:
         """Every tau this job analyses, sorted, the main tau included."""
         return sorted({round(float(t), 6) for t in [self.tau, *self.tau_sweep]})
 
+    @property
+    def selection(self) -> SelectionSettings:
+        """The selection settings of the flat keys users type (tau, num_states, seed, min_std, layers)."""
+        layers = None if self.layers is None else tuple(self.layers)
+        return SelectionSettings(self.tau, self.num_states, self.seed, self.min_std, layers)
+
 
 def validate(cfg: AnalysisConfig) -> None:
     """Check the settings before any work starts; raise AnalysisError naming the bad key."""
-    for t in [cfg.tau, *cfg.tau_sweep]:
-        if not (isinstance(t, int | float) and math.isfinite(t) and 0.0 < t <= 1.0):
-            raise AnalysisError(
-                f"tau={t!r} is outside (0, 1]: the threshold is on |cosine| and must be in (0, 1]"
-            )
+    cfg.selection.check()
+    for t in cfg.tau_sweep:
+        check_tau("tau", t)
     if cfg.seed < 0:
         raise AnalysisError(f"seed={cfg.seed} must be >= 0")
     if cfg.min_source_cycle is not None and cfg.min_source_cycle < 0:
@@ -161,21 +167,12 @@ def validate(cfg: AnalysisConfig) -> None:
             "state_pool=named only, and name at least one"
         )
     for t in cfg.robustness_taus:
-        if not (isinstance(t, int | float) and math.isfinite(t) and 0.0 < t <= 1.0):
-            raise AnalysisError(f"robustness_taus: {t!r} is outside (0, 1]")
-    if cfg.num_states < 2:
-        raise AnalysisError(f"num_states={cfg.num_states} is too small: at least 2 states are needed")
-    if cfg.min_std < 0:
-        raise AnalysisError(f"min_std={cfg.min_std} must be >= 0")
+        check_tau("robustness_taus", t)
     for key in ("confidence", "comparison_level"):
         if not 0.5 < getattr(cfg, key) < 1.0:
             raise AnalysisError(f"{key}={getattr(cfg, key)} must lie in (0.5, 1)")
     if cfg.bootstrap_resamples < 0:
         raise AnalysisError(f"bootstrap_resamples={cfg.bootstrap_resamples} must be >= 0")
-    if cfg.layers is not None and (not cfg.layers or any(i < 0 for i in cfg.layers)):
-        raise AnalysisError(
-            f"layers={cfg.layers} must be a non-empty list of hidden layer indices (0, 1, ...)"
-        )
     tr = cfg.transfer
     if len(tr.window) != 2 or not 0.0 <= tr.window[0] < tr.window[1] <= 1.0:
         raise AnalysisError(

@@ -4,58 +4,19 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
 from selfexp import rundir, runlock
-from selfexp.analysis.errors import AnalysisError
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.runs import RunInfo, condition_of
 
 # the analysis app writes its outputs under <runs_root>/analysis and drops this marker in each output folder,
 # so discovery never mistakes an analysis for a training run or sweep
 ANALYSIS_DIRNAME = "analysis"
 ANALYSIS_MARKER = ".selfexp-analysis"
-CONTINUAL = "continual"
-CONTROL = "control"
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class RunInfo:
-    """One training run as the analysis sees it: where it is, what it trained, its accepted checkpoints."""
-
-    path: Path
-    manifest: dict
-    train_config: dict
-    condition: str
-    checkpoints: list[rundir.Checkpoint] = field(default_factory=list)
-
-    @property
-    def name(self) -> str:
-        return self.path.name if self.path.name not in ("", ".") else str(self.path)
-
-    @property
-    def label(self) -> str:
-        """A short unique-enough label: parent folder and run folder (sweep job numbers alone say little)."""
-        return f"{self.path.parent.name}/{self.path.name}"
-
-    @property
-    def robot(self) -> str:
-        return str(self.manifest.get("robot", {}).get("name"))
-
-    @property
-    def curriculum(self) -> str:
-        return str(self.manifest.get("curriculum", {}).get("name"))
-
-
-def condition_of(manifest: dict) -> str:
-    """`control` for a single-behaviour curriculum (the manifest's `curriculum.control`), else `continual`."""
-    curriculum = manifest.get("curriculum", {})
-    if isinstance(curriculum.get("control"), bool):
-        return CONTROL if curriculum["control"] else CONTINUAL
-    behaviors = curriculum.get("behaviors") or sorted({p.get("behavior") for p in manifest.get("phases", [])})
-    return CONTINUAL if len(set(behaviors)) > 1 else CONTROL
 
 
 def _is_analysis_dir(path: Path, runs_root: Path | None) -> bool:

@@ -17,9 +17,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
-from selfexp.analysis.discovery import CONTINUAL, CONTROL
-from selfexp.analysis.pipeline import ALL_LAYERS, Structure
-from selfexp.analysis.subnetworks import SELF_LABEL
+from selfexp.subnet.blocks import SELF_LABEL
+from selfexp.subnet.rows import ALL_LAYERS
+from selfexp.subnet.runs import CONTINUAL, CONTROL
+from selfexp.subnet.structure import Structure
 
 SELF_COLOR = "#3b0f70"  # dark purple, as the paper's self subnetwork
 TASK_COLOR = "#8c8c8c"

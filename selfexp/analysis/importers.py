@@ -30,9 +30,10 @@ import yaml
 from torch import nn
 
 from selfexp import rundir
-from selfexp.analysis.discovery import CONTINUAL, CONTROL, RunInfo, check_comparable, condition_of
-from selfexp.analysis.errors import AnalysisError
+from selfexp.analysis.discovery import check_comparable
 from selfexp.policy import ACTIVATIONS, HiddenLayer
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.runs import CONTINUAL, CONTROL, RunInfo, condition_of
 
 INDEX_FILES = ("index.yaml", "index.yml", "index.json")
 INDEX_KEYS = ("files", "behaviors", "cycles", "condition", "curriculum", "seed", "activation", "robot")

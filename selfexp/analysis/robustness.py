@@ -18,8 +18,9 @@ from collections.abc import Callable, Sequence
 
 from selfexp.analysis.comparison import compare_conditions
 from selfexp.analysis.config import VariantConfig
-from selfexp.analysis.discovery import RunInfo
-from selfexp.analysis.pipeline import Structure, checkpoint_rows, labels_for_tau, transition_rows
+from selfexp.subnet.rows import checkpoint_rows, labels_for_tau, transition_rows
+from selfexp.subnet.runs import RunInfo
+from selfexp.subnet.structure import Structure
 
 SEPARATION = "continual above control"
 REVERSE = "continual below control (reverse)"

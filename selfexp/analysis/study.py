@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from selfexp.analysis.config import AnalysisConfig, VariantConfig
-from selfexp.analysis.errors import AnalysisError
+from selfexp.subnet.errors import AnalysisError
 
 EXPERIMENT_DIR = "experiment"
 VARIANT_DIR = "variant"

@@ -22,11 +22,11 @@ from selfexp import dashboard, rundir, runlock
 from selfexp.analysis import figures as F
 from selfexp.analysis import interventions as I
 from selfexp.analysis.config import AnalysisConfig
-from selfexp.analysis.errors import AnalysisError
 from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
 from selfexp.analysis.tables import csv_bytes, jsonable
-from selfexp.analysis.timing import StageTimer
 from selfexp.io import read_json
+from selfexp.subnet.errors import AnalysisError
+from selfexp.timing import StageTimer
 
 TRANSFER_KEY = "transfer"
 RESULTS_FILE = "interventions.json"

@@ -1,40 +1,25 @@
-"""Freezing and lesioning units of a source checkpoint's actor, selected with the analysis library.
+"""Freezing and lesioning units of a source checkpoint's actor, picked from its self or task pool.
 
-Selection (the authors' SelfFreeze / Lesion scripts, docs/interventions.md): hidden activations on the source
-run's reference states, dead units out, co-activation, |R| >= tau blocks; self = the largest block, task = every
-other alive unit. Per layer N = min(|self|, |task|) units (capped for lesions), drawn without replacement."""
+The pools are selfexp.subnet.selection's (the authors' SelfFreeze / Lesion scripts, docs/interventions.md). Per
+layer N = min(|self|, |task|) units (capped for lesions), drawn without replacement."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from selfexp import rundir
-from selfexp.analysis.activations import layer_activations, layer_state, load_policy
-from selfexp.analysis.errors import AnalysisError
-from selfexp.analysis.states import pool_states, sample_states
-from selfexp.analysis.subnetworks import block_labels, self_mask
 from selfexp.config import InterventionConfig
 from selfexp.policy import PolicyNet
 from selfexp.seeds import pick_generator
+from selfexp.subnet.selection import LayerPools
 from selfexp.training.phase import PhaseHooks
 from selfexp.training.sac import SACAgent
 
 
 class InterventionError(ValueError):
     """A selection that cannot be made (an empty pool, a layer the network lacks), in one line."""
-
-
-@dataclass
-class LayerPools:
-    """One hidden layer's units of one checkpoint: alive, and split into the self and task pools."""
-
-    alive: np.ndarray
-    self_units: np.ndarray
-    task_units: np.ndarray
 
 
 @dataclass
@@ -59,26 +44,6 @@ class Selection:
         }
 
 
-def reference_states(source_run: Path, cfg: InterventionConfig, obs_dim: int) -> torch.Tensor:
-    """T states drawn (states_seed) from the pooled reference episodes of the source run's accepted checkpoints."""
-    pool = pool_states(rundir.checkpoints(source_run), obs_dim=obs_dim)
-    states, _ = sample_states(pool, cfg.num_states, cfg.states_seed)
-    return torch.from_numpy(states)
-
-
-def layer_pools(ckpt: rundir.Checkpoint, manifest: dict, states: torch.Tensor, cfg: InterventionConfig,
-                layers: list[int]) -> dict[int, LayerPools]:  # fmt: skip
-    """The self and task pools of each layer of one checkpoint (analysis library: activations, R, blocks)."""
-    net = load_policy(ckpt, manifest)
-    acts = layer_activations(net, states, layers)
-    out = {}
-    for i in layers:
-        st = layer_state(acts[i], cfg.min_std, f"{ckpt.path} layer hidden_{i}")
-        is_self = self_mask(block_labels(st.coact, cfg.tau))
-        out[i] = LayerPools(alive=st.alive, self_units=st.alive[is_self], task_units=st.alive[~is_self])
-    return out
-
-
 def select_units(
     pools: dict[int, LayerPools], cfg: InterventionConfig, source_index: int, where: str
 ) -> Selection:
@@ -100,15 +65,6 @@ def select_units(
         rng = pick_generator(cfg.pick_seed, source_index, i, cfg.subnetwork)
         sel.selected[i] = rng.permutation(units)[:n]
     return sel
-
-
-def check_layers(cfg: InterventionConfig, depth: int) -> list[int]:
-    layers = list(range(depth)) if cfg.layers is None else sorted(set(cfg.layers))
-    if max(layers) >= depth:
-        raise InterventionError(
-            f"intervention.layers={cfg.layers}: the network has {depth} hidden layer(s), indices 0..{depth - 1}"
-        )
-    return layers
 
 
 # --------------------------------------------------------------------------------------------- freeze
@@ -184,4 +140,4 @@ class LesionUnits(PhaseHooks):
         lesion(agent.policy, self.selected, torch.Generator().manual_seed(self.seed))
 
 
-__all__ = ["AnalysisError", "FreezeUnits", "InterventionError", "LesionUnits", "lesion", "select_units"]
+__all__ = ["FreezeUnits", "InterventionError", "LesionUnits", "lesion", "select_units"]

@@ -12,18 +12,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from selfexp import rundir
-from selfexp.analysis.errors import AnalysisError
 from selfexp.config import TrainConfig
 from selfexp.io import load_tensors
 from selfexp.seeds import lesion_seed, transfer_seed
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.selection import layer_pools, reference_states
+from selfexp.subnet.settings import resolve_layers
 from selfexp.training.interventions import (
     FreezeUnits,
     InterventionError,
     LesionUnits,
     Selection,
-    check_layers,
-    layer_pools,
-    reference_states,
     select_units,
 )
 from selfexp.training.phase import NO_HOOKS, PhaseHooks
@@ -129,6 +128,7 @@ class TransferRunner(CurriculumRunner):
             self.source_manifest, robot=cfg.robot.name, network=self.spec, source=f"source={cfg.source}"
         )
         self.selections: dict[str, Selection] = {}
+        self.layers: list[int] = []  # the hidden layers intervened on (none without an intervention)
         if iv.kind != "none":
             if self.spec.layernorm_tanh_first:
                 raise InterventionError(
@@ -140,11 +140,11 @@ class TransferRunner(CurriculumRunner):
     def _select(self, ckpts: list[rundir.Checkpoint]) -> None:
         """Every source checkpoint's selection, before anything is written (an empty pool refuses the job)."""
         iv = self.cfg.intervention
-        layers = check_layers(iv, self.spec.depth)
         try:
-            states = reference_states(self.source_run, iv, self.spec.obs_dim)
+            self.layers = resolve_layers(iv.layers, self.spec.depth, "intervention.layers")
+            states = reference_states(self.source_run, iv.selection, self.spec.obs_dim)
             for ck in ckpts:
-                pools = layer_pools(ck, self.source_manifest, states, iv, layers)
+                pools = layer_pools(ck, self.source_manifest, states, iv.selection, self.layers)
                 self.selections[ck.name] = select_units(pools, iv, ck.index, str(ck.path))
         except AnalysisError as exc:
             raise InterventionError(str(exc)) from None
@@ -206,7 +206,7 @@ class TransferRunner(CurriculumRunner):
             "states_seed": iv.states_seed,
             "min_std": iv.min_std,
             "pick_seed": iv.pick_seed,
-            "layers": check_layers(iv, self.spec.depth) if iv.kind != "none" else [],
+            "layers": self.layers,
             "count_rule": iv.count_rule if iv.kind != "none" else None,
             **(
                 self.selections[t.source.name].record()

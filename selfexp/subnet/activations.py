@@ -9,8 +9,8 @@ import numpy as np
 import torch
 
 from selfexp import rundir
-from selfexp.analysis.errors import AnalysisError
 from selfexp.policy import PolicyNet
+from selfexp.subnet.errors import AnalysisError
 
 
 @dataclass

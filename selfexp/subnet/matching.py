@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from selfexp.analysis.activations import LayerState, cross_cosine
+from selfexp.subnet.activations import LayerState, cross_cosine
 
 # denominator guard of the connectivity cosine in the authors' notebooks
 CONN_EPS = 1e-8

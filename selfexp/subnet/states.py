@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from selfexp import rundir
-from selfexp.analysis.errors import AnalysisError
+from selfexp.subnet.errors import AnalysisError
 
 
 def reference_observations(ckpt: rundir.Checkpoint, obs_dim: int | None = None) -> np.ndarray:
