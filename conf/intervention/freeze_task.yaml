@@ -5,13 +5,7 @@ defaults:
   - _self_
 
 name: freeze_task
-# selection, as the analysis app computes subnetworks (the authors' tau 0.70)
-tau: 0.7
-num_states: 50000
-states_seed: 0
-min_std: 1.0e-5
-# null = every hidden layer
-layers: null
+# the selection (tau, num_states, states_seed, min_std, layers, pick_seed) is the schema's
+# (selfexp.config.InterventionConfig, defaults from selfexp.subnet.settings)
 # N = min(|self|, |task|) per layer
 max_units: null
-pick_seed: 0

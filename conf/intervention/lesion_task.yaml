@@ -5,11 +5,7 @@ defaults:
   - _self_
 
 name: lesion_task
-tau: 0.7
-num_states: 50000
-states_seed: 0
-min_std: 1.0e-5
-layers: null
+# the selection (tau, num_states, states_seed, min_std, layers, pick_seed) is the schema's
+# (selfexp.config.InterventionConfig, defaults from selfexp.subnet.settings)
 # N = min(40, |self|, |task|) per layer (the authors' n_pick)
 max_units: 40
-pick_seed: 0
