@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from selfexp.analysis.comparison import welch_runs
-from selfexp.analysis.stats import (
+from selfexp.analysis.delta_tests import (
     bootstrap_mean,
     delta_tests,
     one_sided_lower_bound,

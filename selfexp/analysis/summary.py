@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from selfexp.analysis.stats import delta_tests, summarize
+from selfexp.analysis.delta_tests import delta_tests, summarize
 
 
 def _included_deltas(rows: Sequence[dict], condition: str, layer: str) -> list[dict]:
