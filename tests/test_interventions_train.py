@@ -17,7 +17,7 @@ from selfexp.io import load_tensors
 from selfexp.subnet.activations import layer_activations, layer_state, load_policy
 from selfexp.subnet.blocks import block_labels, block_sizes
 from selfexp.subnet.selection import LayerPools, layer_pools, reference_states
-from selfexp.training.interventions import FreezeUnits, InterventionError, lesion, select_units
+from selfexp.training.intervention_hooks import FreezeUnits, InterventionError, lesion, select_units
 from tests.conftest import run_app
 
 # a transfer a few collector batches long: 160 random-action warm-up steps, then updates
@@ -275,7 +275,7 @@ def test_transfer_refusals_are_one_line_and_write_nothing(smoke_run, tmp_path):
 @pytest.mark.slow
 def test_the_source_cycles_are_a_window(smoke_run):
     """Early-cycle sources beside late ones: transfer.min_source_cycle and max_source_cycle bound the cycles."""
-    from selfexp.training.transfer import _source
+    from selfexp.training.transfer_runner import _source
 
     cycles = {c.cycle for c in rundir.checkpoints(smoke_run)}
     assert cycles == {0, 1}

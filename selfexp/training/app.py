@@ -36,9 +36,9 @@ def train(cfg: DictConfig) -> dict:
     from selfexp.memory import SizeTooBig
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
-    from selfexp.training.interventions import InterventionError
+    from selfexp.training.intervention_hooks import InterventionError
     from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
-    from selfexp.training.transfer import TransferRunner, TransferSourceError
+    from selfexp.training.transfer_runner import TransferRunner, TransferSourceError
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     hc = HydraConfig.get()

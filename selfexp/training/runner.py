@@ -404,7 +404,7 @@ class CurriculumRunner:
         return actor, critic
 
     # --------------------------------------------------------------------------------- what each phase is
-    # (a subclass, e.g. selfexp.training.transfer.TransferRunner, plans other phases through these)
+    # (a subclass, e.g. selfexp.training.transfer_runner.TransferRunner, plans other phases through these)
     def plan(self, index: int) -> PlannedPhase:
         """The cycle, position and behaviour of the run's `index`-th phase."""
         behaviors = self.cfg.curriculum.behaviors

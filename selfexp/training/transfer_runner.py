@@ -18,7 +18,7 @@ from selfexp.seeds import lesion_seed, transfer_seed
 from selfexp.subnet.errors import AnalysisError
 from selfexp.subnet.selection import layer_pools, reference_states
 from selfexp.subnet.settings import resolve_layers
-from selfexp.training.interventions import (
+from selfexp.training.intervention_hooks import (
     FreezeUnits,
     InterventionError,
     LesionUnits,
@@ -36,7 +36,7 @@ class TransferSourceError(ValueError):
 
 
 @dataclass(frozen=True)
-class Transfer:
+class PlannedTransfer:
     """One planned transfer: a source checkpoint and a target behaviour."""
 
     source: rundir.Checkpoint
@@ -117,7 +117,7 @@ class TransferRunner(CurriculumRunner):
                 position = (
                     behaviors.index(t) if t in behaviors else len(behaviors) + sorted(cfg.behaviors).index(t)
                 )
-                transfers.append(Transfer(ck, t, position))
+                transfers.append(PlannedTransfer(ck, t, position))
         if not transfers:
             raise TransferSourceError(
                 f"source={cfg.source}: nothing to transfer to (the run trained only {behaviors}; set transfer.targets)"
