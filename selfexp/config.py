@@ -17,6 +17,7 @@ from selfexp import dashboard
 from selfexp.dashboard import LoggerConfig
 from selfexp.envs.batched import check_backend
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
+from selfexp.families import FAMILIES, INTERVENTIONS
 from selfexp.policy import ACTIVATIONS, HEADS, INITS
 from selfexp.robots import CONES, TRAINABLE_ROBOTS
 from selfexp.seeds import SEED_LIMIT, SEEDING
@@ -339,8 +340,7 @@ class ProfileConfig:
         _require_range("profile.updates_per_step", self.updates_per_step, low=0)
 
 
-INTERVENTIONS = ("none", "freeze_self", "freeze_task", "lesion_self", "lesion_task")
-TRANSFER_FAMILIES = ("freeze", "lesion")
+TRANSFER_FAMILIES = tuple(FAMILIES)
 
 
 @dataclass

@@ -13,11 +13,12 @@ from tensordict import TensorDict
 
 from selfexp import rundir
 from selfexp.config import InterventionConfig, NetworkConfig, SACConfig
+from selfexp.families import FAMILIES, INTERVENTIONS
 from selfexp.io import load_tensors
 from selfexp.subnet.activations import layer_activations, layer_state, load_policy
 from selfexp.subnet.blocks import block_labels, block_sizes
 from selfexp.subnet.selection import LayerPools, layer_pools, reference_states
-from selfexp.training.intervention_hooks import FreezeUnits, InterventionError, lesion, select_units
+from selfexp.training.intervention_hooks import HOOKS, FreezeUnits, InterventionError, lesion, select_units
 from tests.conftest import run_app
 
 # a transfer a few collector batches long: 160 random-action warm-up steps, then updates
@@ -308,11 +309,18 @@ def test_every_intervention_composes_with_its_count_rule(name):
     assert tc.intervention.max_units == (40 if name.startswith("lesion") else None)
 
 
-@pytest.mark.parametrize(
-    "preset, conditions",
-    [("freeze", ["freeze_self", "freeze_task"]), ("lesion", ["lesion_self", "lesion_task", "none"])],
-)
-def test_transfer_presets_sweep_their_conditions_into_one_folder_per_source(preset, conditions):
+def test_every_family_has_its_hooks_and_every_intervention_its_preset():
+    assert set(HOOKS) == set(FAMILIES)
+    presets = {p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "intervention").glob("*.yaml")}
+    assert presets == set(INTERVENTIONS)
+    for family in FAMILIES.values():
+        for primary, reference in family.comparisons:
+            assert {primary, reference} <= set(family.conditions)
+
+
+@pytest.mark.parametrize("preset", FAMILIES)
+def test_transfer_presets_sweep_their_conditions_into_one_folder_per_source(preset):
+    conditions = list(FAMILIES[preset].conditions)
     src = "runs/quadruped/walk_wiggle_bob/demo/seed_0"
     cfg = _compose(f"+experiment={preset}", f"source={src}", "hydra/launcher=local_cores", hydra=True)
     assert cfg.hydra.sweeper.params.intervention.split(",") == conditions

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
+from selfexp.families import INTERVENTIONS, NONE
 from selfexp.subnet.blocks import SELF_LABEL
 from selfexp.subnet.rows import ALL_LAYERS
 from selfexp.subnet.runs import CONTINUAL, CONTROL
@@ -535,11 +536,7 @@ def fig_comparison_delta(comparison: dict) -> Figure:
 
 # transfer runs: self-side interventions purple, task-side orange, the unlesioned model black
 INTERVENTION_COLORS = {
-    "freeze_self": SELF_COLOR,
-    "lesion_self": SELF_COLOR,
-    "freeze_task": "#e66101",
-    "lesion_task": "#e66101",
-    "none": "#222222",
+    i: "#222222" if i == NONE else SELF_COLOR if i.endswith("_self") else "#e66101" for i in INTERVENTIONS
 }
 
 

@@ -24,6 +24,7 @@ from selfexp.analysis import interventions as I
 from selfexp.analysis.config import AnalysisConfig
 from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
 from selfexp.analysis.tables import csv_bytes, jsonable
+from selfexp.families import COMPARISONS
 from selfexp.io import read_json
 from selfexp.subnet.errors import AnalysisError
 from selfexp.timing import StageTimer
@@ -33,14 +34,6 @@ RESULTS_FILE = "interventions.json"
 PAIRS_FILE = "pairs.csv"
 UNPAIRED_FILE = "unpaired.csv"
 RESULTS_SCHEMA = "selfexp-interventions/1"
-# (family, primary, reference): a metric is + when the primary does better. Lesion's primary is task-lesion,
-# as in the authors' notebooks, so + means lesioning the self hurt more; "none" is the unlesioned model.
-COMPARISONS = (
-    ("freeze", "freeze_self", "freeze_task"),
-    ("lesion", "lesion_task", "lesion_self"),
-    ("lesion", "none", "lesion_self"),
-    ("lesion", "none", "lesion_task"),
-)
 METRICS = {
     "horizontal_advantage": "horizontal advantage",
     "area_between": "area between curves",

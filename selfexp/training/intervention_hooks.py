@@ -5,6 +5,7 @@ layer N = min(|self|, |task|) units (capped for lesions), drawn without replacem
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -140,4 +141,10 @@ class LesionUnits(PhaseHooks):
         lesion(agent.policy, self.selected, torch.Generator().manual_seed(self.seed))
 
 
-__all__ = ["FreezeUnits", "InterventionError", "LesionUnits", "lesion", "select_units"]
+# each family's phase hooks (selfexp.families), from the selected units and the lesion's seed
+HOOKS: dict[str, Callable[[dict[int, np.ndarray], int], PhaseHooks]] = {
+    "freeze": lambda selected, _seed: FreezeUnits(selected),
+    "lesion": LesionUnits,
+}
+
+__all__ = ["HOOKS", "FreezeUnits", "InterventionError", "LesionUnits", "lesion", "select_units"]

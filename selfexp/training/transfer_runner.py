@@ -13,15 +13,15 @@ from pathlib import Path
 
 from selfexp import rundir
 from selfexp.config import TrainConfig
+from selfexp.families import FAMILIES
 from selfexp.io import load_tensors
 from selfexp.seeds import lesion_seed, transfer_seed
 from selfexp.subnet.errors import AnalysisError
 from selfexp.subnet.selection import layer_pools, reference_states
 from selfexp.subnet.settings import resolve_layers
 from selfexp.training.intervention_hooks import (
-    FreezeUnits,
+    HOOKS,
     InterventionError,
-    LesionUnits,
     Selection,
     select_units,
 )
@@ -107,7 +107,8 @@ class TransferRunner(CurriculumRunner):
         for ck in ckpts:
             targets = cfg.transfer.targets
             if targets is None:
-                targets = [b for b in behaviors if b != ck.behavior] if family == "freeze" else behaviors
+                others = FAMILIES[family].targets == "others"
+                targets = [b for b in behaviors if b != ck.behavior] if others else behaviors
             for t in targets:
                 if t not in cfg.behaviors:
                     raise TransferSourceError(
@@ -180,9 +181,7 @@ class TransferRunner(CurriculumRunner):
         if kind == "none":
             return NO_HOOKS
         selected = self.selections[t.source.name].selected
-        if kind == "freeze":
-            return FreezeUnits(selected)
-        return LesionUnits(selected, lesion_seed(self.cfg.intervention.pick_seed, t.source.index))
+        return HOOKS[kind](selected, lesion_seed(self.cfg.intervention.pick_seed, t.source.index))
 
     def phase_budget(self, phase: PlannedPhase) -> int:
         return self.cfg.profile.transfer_steps
