@@ -127,6 +127,111 @@ def structure_bytes(num_states: int, obs_dim: int, width: int, depth: int, layer
     return host, num_states * 4 * (obs_dim + width * (depth + 3 * layers))
 
 
+def _device_for(runs: list[RunInfo], n_layers: int, num_states: int, state_pool: str, from_episodes: bool,
+                device: str) -> torch.device:  # fmt: skip
+    """The analysis device, once the shared states and their traces are known to fit (else one line)."""
+    manifest0 = runs[0].manifest
+    host, traces = structure_bytes(
+        num_states,
+        int(manifest0["robot"]["obs_dim"]),
+        int(manifest0["network"]["width"]),
+        int(manifest0["network"]["depth"]),
+        n_layers,
+    )
+    if state_pool == "own" and from_episodes:  # one state set per run on the host
+        host *= len(runs)
+    key = f"num_states={num_states}"
+    too_big = memory.cannot_fit(
+        [Need(key, "the shared states", host), Need(key, "the shared states' traces", traces, str(device))]
+    )
+    if too_big:
+        raise AnalysisError(too_big)
+    try:
+        dev = torch.device(device)
+        torch.empty(0, device=dev)
+    except (RuntimeError, AssertionError) as exc:
+        raise AnalysisError(f"device={device!r} is not usable here ({str(exc).splitlines()[0]})") from None
+    return dev
+
+
+@dataclass
+class _DrawnStates:
+    """Each run's T states on the device, and where they came from."""
+
+    per_run: list[torch.Tensor]
+    pool_sizes: dict[str, int]
+    replaced: bool
+    pool_labels: list[str]
+
+
+def _draw_states(runs: list[RunInfo], num_states: int, seed: int, dev: torch.device, state_pool: str,
+                 pool_runs: Sequence[RunInfo], user_states: np.ndarray | None) -> _DrawnStates:  # fmt: skip
+    """T states per run, drawn once per distinct pool with `seed` (user_states: the one pool)."""
+    obs_dim = int(runs[0].manifest["robot"]["obs_dim"])
+    if user_states is not None:
+        sources, keys = [[] for _ in runs], [("states",)] * len(runs)
+        states_np, replaced_here = sample_states(user_states, num_states, seed)
+        drawn = {keys[0]: (torch.from_numpy(states_np).to(dev), int(user_states.shape[0]), replaced_here)}
+    else:
+        sources = pool_sources(runs, state_pool, pool_runs)
+        keys = [tuple(str(r.path) for r in source) for source in sources]
+        drawn = {}
+    for key, source in zip(keys, sources, strict=True):
+        if key not in drawn:
+            pool = pool_states([c for r in source for c in r.checkpoints], obs_dim=obs_dim)
+            states_np, replaced_here = sample_states(pool, num_states, seed)
+            drawn[key] = (torch.from_numpy(states_np).to(dev), int(pool.shape[0]), replaced_here)
+    return _DrawnStates(
+        per_run=[drawn[key][0] for key in keys],
+        pool_sizes={run.label: drawn[key][1] for run, key in zip(runs, keys, strict=True)},
+        replaced=any(v[2] for v in drawn.values()),
+        pool_labels=sorted({r.label for src in sources for r in src}),
+    )
+
+
+def _match_run(r_i: int, run: RunInfo, states: torch.Tensor, layer_idx: list[int], min_std: float,
+               two_neighbour: bool, dev: torch.device, timer: StageTimer, records: list[CheckpointRecord],
+               pairs: dict[tuple[int, int, int], PairMatch], bar: tqdm) -> None:  # fmt: skip
+    """One run's checkpoint records and matched pairs, appended to `records` and `pairs`, with persistence."""
+    base = len(records)
+    n = len(run.checkpoints)
+    wanted = needed_pairs(n, two_neighbour)
+    window: dict[int, dict] = {}
+    for pos, ck in enumerate(run.checkpoints):
+        interrupt.check()  # a Ctrl-C stops between checkpoints (see selfexp.interrupt)
+        with timer.stage("activations"):
+            net = load_policy(ck, run.manifest).to(dev)
+            acts = layer_activations(net, states, layer_idx)
+        rec = CheckpointRecord(run=r_i, position=pos, ckpt=ck)
+        window[pos] = {}
+        with timer.stage("zscore_coactivation"):
+            for i in layer_idx:
+                st = layer_state(acts[i], min_std, f"{ck.path} layer hidden_{i}")
+                window[pos][i] = st
+                rec.layers[i] = LayerRecord(width=st.width, alive=st.alive, coact=st.coact)
+        del acts
+        records.append(rec)
+        with timer.stage("matching"):
+            for s, t in wanted:
+                if t == pos:
+                    for i in layer_idx:
+                        pairs[(base + s, base + t, i)] = match_layers(window[s][i], window[t][i])
+        # the traces of a checkpoint are needed until the pairs reaching two positions ahead are matched
+        for old in [p for p in window if p < pos - 2]:
+            del window[old]
+        bar.update(1)
+    with timer.stage("matching"):
+        for pos in range(n):
+            for i in layer_idx:
+                scored = [
+                    (pairs[(base + s, base + t, i)], side)
+                    for (s, t), side in pairings_of(pos, n, two_neighbour)
+                ]
+                rec_layer = records[base + pos].layers[i]
+                rec_layer.persistence = combine_neighbours(scored, rec_layer.alive.size)
+    window.clear()
+
+
 def compute_structure(
     runs: Sequence[RunInfo],
     *,
@@ -152,107 +257,33 @@ def compute_structure(
     """
     timer = timer or StageTimer()
     runs = list(runs)
-    manifest0 = runs[0].manifest
-    depth = int(manifest0["network"]["depth"])
-    layer_idx = resolve_layers(layers, depth)
-    names = [f"hidden_{i}" for i in layer_idx]
-    host, traces = structure_bytes(
-        num_states,
-        int(manifest0["robot"]["obs_dim"]),
-        int(manifest0["network"]["width"]),
-        depth,
-        len(layer_idx),
-    )
-    if state_pool == "own" and user_states is None:  # one state set per run on the host
-        host *= len(runs)
-    key = f"num_states={num_states}"
-    too_big = memory.cannot_fit(
-        [Need(key, "the shared states", host), Need(key, "the shared states' traces", traces, str(device))]
-    )
-    if too_big:
-        raise AnalysisError(too_big)
-    try:
-        dev = torch.device(device)
-        torch.empty(0, device=dev)
-    except (RuntimeError, AssertionError) as exc:
-        raise AnalysisError(f"device={device!r} is not usable here ({str(exc).splitlines()[0]})") from None
-
+    layer_idx = resolve_layers(layers, int(runs[0].manifest["network"]["depth"]))
+    dev = _device_for(runs, len(layer_idx), num_states, state_pool, user_states is None, device)
     with timer.stage("states"):
-        all_ckpts = [c for r in runs for c in r.checkpoints]
-        obs_dim = int(manifest0["robot"]["obs_dim"])
-        if user_states is not None:
-            sources, keys = [[] for _ in runs], [("states",)] * len(runs)
-            states_np, replaced_here = sample_states(user_states, num_states, seed)
-            drawn = {keys[0]: (torch.from_numpy(states_np).to(dev), int(user_states.shape[0]), replaced_here)}
-        else:
-            sources = pool_sources(runs, state_pool, pool_runs)
-            keys = [tuple(str(r.path) for r in source) for source in sources]
-            drawn = {}
-        for key, source in zip(keys, sources, strict=True):
-            if key not in drawn:
-                pool = pool_states([c for r in source for c in r.checkpoints], obs_dim=obs_dim)
-                states_np, replaced_here = sample_states(pool, num_states, seed)
-                drawn[key] = (torch.from_numpy(states_np).to(dev), int(pool.shape[0]), replaced_here)
-        pool_sizes = {run.label: drawn[key][1] for run, key in zip(runs, keys, strict=True)}
-        replaced = any(v[2] for v in drawn.values())
-        pool_labels = sorted({r.label for src in sources for r in src})
-
+        drawn = _draw_states(runs, num_states, seed, dev, state_pool, pool_runs, user_states)
     records: list[CheckpointRecord] = []
     pairs: dict[tuple[int, int, int], PairMatch] = {}
     transitions: list[tuple[int, int]] = []
-    bar = tqdm(total=len(all_ckpts), desc="checkpoints", unit="ckpt", disable=not progress, leave=False)
+    total = sum(len(r.checkpoints) for r in runs)
+    bar = tqdm(total=total, desc="checkpoints", unit="ckpt", disable=not progress, leave=False)
     for r_i, run in enumerate(runs):
-        states = drawn[keys[r_i]][0]
         base = len(records)
-        n = len(run.checkpoints)
-        wanted = needed_pairs(n, two_neighbour)
-        window: dict[int, dict] = {}
-        for pos, ck in enumerate(run.checkpoints):
-            interrupt.check()  # a Ctrl-C stops between checkpoints (see selfexp.interrupt)
-            with timer.stage("activations"):
-                net = load_policy(ck, run.manifest).to(dev)
-                acts = layer_activations(net, states, layer_idx)
-            rec = CheckpointRecord(run=r_i, position=pos, ckpt=ck)
-            window[pos] = {}
-            with timer.stage("zscore_coactivation"):
-                for i in layer_idx:
-                    st = layer_state(acts[i], min_std, f"{ck.path} layer hidden_{i}")
-                    window[pos][i] = st
-                    rec.layers[i] = LayerRecord(width=st.width, alive=st.alive, coact=st.coact)
-            del acts
-            records.append(rec)
-            with timer.stage("matching"):
-                for s, t in wanted:
-                    if t == pos:
-                        for i in layer_idx:
-                            pairs[(base + s, base + t, i)] = match_layers(window[s][i], window[t][i])
-            # the traces of a checkpoint are needed until the pairs reaching two positions ahead are matched
-            for old in [p for p in window if p < pos - 2]:
-                del window[old]
-            bar.update(1)
-        with timer.stage("matching"):
-            for pos in range(n):
-                for i in layer_idx:
-                    scored = [
-                        (pairs[(base + s, base + t, i)], side)
-                        for (s, t), side in pairings_of(pos, n, two_neighbour)
-                    ]
-                    rec_layer = records[base + pos].layers[i]
-                    rec_layer.persistence = combine_neighbours(scored, rec_layer.alive.size)
+        _match_run(
+            r_i, run, drawn.per_run[r_i], layer_idx, min_std, two_neighbour, dev, timer, records, pairs, bar
+        )
         transitions += [(base + s, base + t) for s, t in counted_transitions(run, require_behavior_change)]
-        window.clear()
     bar.close()
     return Structure(
         runs=runs,
         layers=layer_idx,
-        layer_names=names,
+        layer_names=[f"hidden_{i}" for i in layer_idx],
         checkpoints=records,
         pairs=pairs,
         transitions=transitions,
-        pool_size=max(pool_sizes.values()),
+        pool_size=max(drawn.pool_sizes.values()),
         num_states=int(num_states),
-        sampled_with_replacement=replaced,
+        sampled_with_replacement=drawn.replaced,
         state_pool=state_pool,
-        pool_runs=pool_labels,
-        pool_sizes=pool_sizes,
+        pool_runs=drawn.pool_labels,
+        pool_sizes=drawn.pool_sizes,
     )
