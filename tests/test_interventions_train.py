@@ -12,19 +12,13 @@ import torch
 from tensordict import TensorDict
 
 from selfexp import rundir
-from selfexp.analysis.activations import layer_activations, layer_state, load_policy
-from selfexp.analysis.subnetworks import block_labels, block_sizes
 from selfexp.config import InterventionConfig, NetworkConfig, SACConfig
+from selfexp.families import FAMILIES, INTERVENTIONS
 from selfexp.io import load_tensors
-from selfexp.training.interventions import (
-    FreezeUnits,
-    InterventionError,
-    LayerPools,
-    layer_pools,
-    lesion,
-    reference_states,
-    select_units,
-)
+from selfexp.subnet.activations import layer_activations, layer_state, load_policy
+from selfexp.subnet.blocks import block_labels, block_sizes
+from selfexp.subnet.selection import LayerPools, layer_pools, reference_states
+from selfexp.training.intervention_hooks import HOOKS, FreezeUnits, InterventionError, lesion, select_units
 from tests.conftest import run_app
 
 # a transfer a few collector batches long: 160 random-action warm-up steps, then updates
@@ -75,9 +69,9 @@ def test_an_empty_pool_is_refused_in_one_line(empty):
 def test_pools_on_a_real_checkpoint_are_the_analysis_blocks(smoke_run):
     manifest = rundir.read_manifest(smoke_run)
     cfg = InterventionConfig(name="freeze_self", num_states=3000)
-    states = reference_states(smoke_run, cfg, manifest["robot"]["obs_dim"])
+    states = reference_states(smoke_run, cfg.selection, manifest["robot"]["obs_dim"])
     ckpt = rundir.checkpoints(smoke_run)[-1]
-    pools = layer_pools(ckpt, manifest, states, cfg, [0, 1])
+    pools = layer_pools(ckpt, manifest, states, cfg.selection, [0, 1])
     acts = layer_activations(load_policy(ckpt, manifest), states, [0, 1])
     for i, p in pools.items():
         st = layer_state(acts[i], cfg.min_std, "x")
@@ -282,7 +276,7 @@ def test_transfer_refusals_are_one_line_and_write_nothing(smoke_run, tmp_path):
 @pytest.mark.slow
 def test_the_source_cycles_are_a_window(smoke_run):
     """Early-cycle sources beside late ones: transfer.min_source_cycle and max_source_cycle bound the cycles."""
-    from selfexp.training.transfer import _source
+    from selfexp.training.transfer_runner import _source
 
     cycles = {c.cycle for c in rundir.checkpoints(smoke_run)}
     assert cycles == {0, 1}
@@ -315,11 +309,18 @@ def test_every_intervention_composes_with_its_count_rule(name):
     assert tc.intervention.max_units == (40 if name.startswith("lesion") else None)
 
 
-@pytest.mark.parametrize(
-    "preset, conditions",
-    [("freeze", ["freeze_self", "freeze_task"]), ("lesion", ["lesion_self", "lesion_task", "none"])],
-)
-def test_transfer_presets_sweep_their_conditions_into_one_folder_per_source(preset, conditions):
+def test_every_family_has_its_hooks_and_every_intervention_its_preset():
+    assert set(HOOKS) == set(FAMILIES)
+    presets = {p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "intervention").glob("*.yaml")}
+    assert presets == set(INTERVENTIONS)
+    for family in FAMILIES.values():
+        for primary, reference in family.comparisons:
+            assert {primary, reference} <= set(family.conditions)
+
+
+@pytest.mark.parametrize("preset", FAMILIES)
+def test_transfer_presets_sweep_their_conditions_into_one_folder_per_source(preset):
+    conditions = list(FAMILIES[preset].conditions)
     src = "runs/quadruped/walk_wiggle_bob/demo/seed_0"
     cfg = _compose(f"+experiment={preset}", f"source={src}", "hydra/launcher=local_cores", hydra=True)
     assert cfg.hydra.sweeper.params.intervention.split(",") == conditions

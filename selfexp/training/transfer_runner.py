@@ -12,24 +12,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from selfexp import rundir
-from selfexp.analysis.errors import AnalysisError
 from selfexp.config import TrainConfig
+from selfexp.families import FAMILIES
 from selfexp.io import load_tensors
-from selfexp.training.interventions import (
-    FreezeUnits,
+from selfexp.seeds import lesion_seed, transfer_seed
+from selfexp.subnet.errors import AnalysisError
+from selfexp.subnet.selection import layer_pools, reference_states
+from selfexp.subnet.settings import resolve_layers
+from selfexp.training.intervention_hooks import (
+    HOOKS,
     InterventionError,
-    LesionUnits,
     Selection,
-    check_layers,
-    layer_pools,
-    reference_states,
     select_units,
 )
 from selfexp.training.phase import NO_HOOKS, PhaseHooks
-from selfexp.training.runner import CurriculumRunner, PlannedPhase, _spawned_seed
+from selfexp.training.runner import CurriculumRunner, PlannedPhase
 
-# spawn-key word of transfer seeds (the curriculum runner's phase and baseline seeds use 0 and 1)
-_TRANSFER_KEY = 2
 INTERVENTION_FILE = "intervention.json"
 
 
@@ -38,7 +36,7 @@ class TransferSourceError(ValueError):
 
 
 @dataclass(frozen=True)
-class Transfer:
+class PlannedTransfer:
     """One planned transfer: a source checkpoint and a target behaviour."""
 
     source: rundir.Checkpoint
@@ -109,7 +107,8 @@ class TransferRunner(CurriculumRunner):
         for ck in ckpts:
             targets = cfg.transfer.targets
             if targets is None:
-                targets = [b for b in behaviors if b != ck.behavior] if family == "freeze" else behaviors
+                others = FAMILIES[family].targets == "others"
+                targets = [b for b in behaviors if b != ck.behavior] if others else behaviors
             for t in targets:
                 if t not in cfg.behaviors:
                     raise TransferSourceError(
@@ -119,7 +118,7 @@ class TransferRunner(CurriculumRunner):
                 position = (
                     behaviors.index(t) if t in behaviors else len(behaviors) + sorted(cfg.behaviors).index(t)
                 )
-                transfers.append(Transfer(ck, t, position))
+                transfers.append(PlannedTransfer(ck, t, position))
         if not transfers:
             raise TransferSourceError(
                 f"source={cfg.source}: nothing to transfer to (the run trained only {behaviors}; set transfer.targets)"
@@ -130,6 +129,7 @@ class TransferRunner(CurriculumRunner):
             self.source_manifest, robot=cfg.robot.name, network=self.spec, source=f"source={cfg.source}"
         )
         self.selections: dict[str, Selection] = {}
+        self.layers: list[int] = []  # the hidden layers intervened on (none without an intervention)
         if iv.kind != "none":
             if self.spec.layernorm_tanh_first:
                 raise InterventionError(
@@ -141,11 +141,11 @@ class TransferRunner(CurriculumRunner):
     def _select(self, ckpts: list[rundir.Checkpoint]) -> None:
         """Every source checkpoint's selection, before anything is written (an empty pool refuses the job)."""
         iv = self.cfg.intervention
-        layers = check_layers(iv, self.spec.depth)
         try:
-            states = reference_states(self.source_run, iv, self.spec.obs_dim)
+            self.layers = resolve_layers(iv.layers, self.spec.depth, "intervention.layers")
+            states = reference_states(self.source_run, iv.selection, self.spec.obs_dim)
             for ck in ckpts:
-                pools = layer_pools(ck, self.source_manifest, states, iv, layers)
+                pools = layer_pools(ck, self.source_manifest, states, iv.selection, self.layers)
                 self.selections[ck.name] = select_units(pools, iv, ck.index, str(ck.path))
         except AnalysisError as exc:
             raise InterventionError(str(exc)) from None
@@ -165,7 +165,7 @@ class TransferRunner(CurriculumRunner):
 
     def attempt_seed(self, phase: PlannedPhase, attempt: int) -> int:
         t = self.transfers[phase.index]
-        return _spawned_seed(self.cfg.seed, _TRANSFER_KEY, t.source.index, t.target_position, attempt)
+        return transfer_seed(self.cfg.seed, t.source.index, t.target_position, attempt)
 
     def phase_inputs(self, manifest: dict, phase: PlannedPhase) -> tuple[dict | None, dict | None]:
         path = self.transfers[phase.index].source.path
@@ -181,11 +181,7 @@ class TransferRunner(CurriculumRunner):
         if kind == "none":
             return NO_HOOKS
         selected = self.selections[t.source.name].selected
-        if kind == "freeze":
-            return FreezeUnits(selected)
-        return LesionUnits(
-            selected, _spawned_seed(self.cfg.intervention.pick_seed, _TRANSFER_KEY, t.source.index)
-        )
+        return HOOKS[kind](selected, lesion_seed(self.cfg.intervention.pick_seed, t.source.index))
 
     def phase_budget(self, phase: PlannedPhase) -> int:
         return self.cfg.profile.transfer_steps
@@ -209,7 +205,7 @@ class TransferRunner(CurriculumRunner):
             "states_seed": iv.states_seed,
             "min_std": iv.min_std,
             "pick_seed": iv.pick_seed,
-            "layers": check_layers(iv, self.spec.depth) if iv.kind != "none" else [],
+            "layers": self.layers,
             "count_rule": iv.count_rule if iv.kind != "none" else None,
             **(
                 self.selections[t.source.name].record()
