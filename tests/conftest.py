@@ -66,7 +66,9 @@ def smoke_run(tmp_path_factory, worker_id) -> Path:
     once per test session: under pytest-xdist the first worker trains it and the others wait and read it."""
     from filelock import FileLock
 
-    shared = tmp_path_factory.getbasetemp() if worker_id == "master" else tmp_path_factory.getbasetemp().parent
+    shared = (
+        tmp_path_factory.getbasetemp() if worker_id == "master" else tmp_path_factory.getbasetemp().parent
+    )
     root = shared / "smoke"
     run_dir = root / "run"
     with FileLock(str(shared / "smoke.lock")):
