@@ -242,7 +242,7 @@ def test_app_on_training_smoke_run(smoke_run, tmp_path):
 def test_default_min_source_cycle_is_30_percent_of_the_cycles():
     from types import SimpleNamespace
 
-    from selfexp.analysis.app import default_min_source_cycle
+    from selfexp.analysis.subnetwork_job import default_min_source_cycle
 
     def structure(cycles):
         return SimpleNamespace(

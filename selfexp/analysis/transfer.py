@@ -12,16 +12,17 @@ from __future__ import annotations
 import logging
 import math
 from collections import defaultdict
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from selfexp import dashboard, rundir, runlock
+from selfexp import rundir, runlock
 from selfexp.analysis import figures as F
 from selfexp.analysis import interventions as I
 from selfexp.analysis.config import AnalysisConfig
+from selfexp.analysis.outputs import JobOutputs
 from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
 from selfexp.analysis.tables import csv_bytes, jsonable
 from selfexp.families import COMPARISONS
@@ -73,20 +74,6 @@ class Transfer:
     @property
     def label(self) -> str:
         return f"{self.run.parent.name}/{self.run.name}/{Path(self.phase).name}"
-
-
-@dataclass
-class TransferJob:
-    """What the transfer analysis produced, before anything is written: files by relative path, and the rest."""
-
-    outputs: dict[str, bytes]
-    report_html: str
-    results: dict
-    figures: list[FigureEntry]
-    pair_rows: list[dict]
-    stats_rows: list[dict]
-    unpaired: list[dict]
-    verdicts: list[str] = field(default_factory=list)
 
 
 def transfer_record(path: Path) -> rundir.TransferRecord | None:
@@ -434,7 +421,7 @@ def _normalised_curves(transfers: list[Transfer], window: list[float]) -> dict:
     return out
 
 
-def analyse(cfg: AnalysisConfig, paths: list[Path], timer: StageTimer) -> TransferJob:
+def analyse(cfg: AnalysisConfig, paths: list[Path], timer: StageTimer) -> JobOutputs:
     """Read, pair, measure and test every transfer of `paths`; render the figures and the report in memory."""
     with timer.stage("discovery"):
         transfers = [t for p in paths for t in load_transfers(p)]
@@ -497,18 +484,19 @@ def analyse(cfg: AnalysisConfig, paths: list[Path], timer: StageTimer) -> Transf
     with timer.stage("report"):
         results["timing_s"] = dict(timer.seconds)
         html_text = _report(cfg, results, rows, srows, unpaired, figures, timer)
-    outputs = {
-        RESULTS_FILE: _json_bytes(results),
-        PAIRS_FILE: csv_bytes(rows),
-        UNPAIRED_FILE: csv_bytes(unpaired),
-    }
-    return TransferJob(outputs, html_text, results, figures, rows, srows, unpaired, verdicts)
-
-
-def _json_bytes(obj) -> bytes:
-    import json
-
-    return (json.dumps(jsonable(obj), indent=2) + "\n").encode()
+    return JobOutputs(
+        name="transfer_analysis",
+        tags=["analysis", "transfer"],
+        config=jsonable(asdict(cfg)),
+        stats=results,
+        stats_file=RESULTS_FILE,
+        report_html=html_text,
+        files={PAIRS_FILE: csv_bytes(rows), UNPAIRED_FILE: csv_bytes(unpaired)},
+        figures=figures,
+        summary=dashboard_summary(results),
+        tables=dashboard_tables(verdicts, srows, rows, unpaired),
+        verdicts=verdicts,
+    )
 
 
 def _report(cfg, results, rows, srows, unpaired, figures, timer) -> str:
@@ -557,38 +545,28 @@ def _report(cfg, results, rows, srows, unpaired, figures, timer) -> str:
     )
 
 
-def log_dashboard(cfg: AnalysisConfig, out: Path, job: TransferJob, timer: StageTimer, images: dict) -> None:
-    """Final statistics to the run summary, the figures as images, pairs, statistics and verdicts as tables."""
-    logger = dashboard.make_logger(
-        cfg.logger,
-        exp_name=f"transfer_analysis__{out.name}",
-        log_dir=out,
-        group="analysis",
-        tags=["analysis", "transfer"],
-        config=jsonable(asdict(cfg)),
-        job_type="analysis",
-    )
-    try:
-        metrics = {f"time/{k}": v for k, v in timer.seconds.items()}
-        for name, c in job.results["comparisons"].items():
-            for metric, scopes in c["metrics"].items():
-                for scope, s in scopes.items():
-                    tag = scope.replace("→", "_to_")
-                    for key in ("n", "mean", "ci_low", "ci_high", "cohen_dz", "bootstrap_share_positive",
-                                "wilcoxon_p", "sign_p", "t_p"):  # fmt: skip
-                        if math.isfinite(s[key]):
-                            metrics[f"interventions/{name}/{metric}/{tag}/{key}"] = s[key]
-        dashboard.log_summary(logger, metrics)
-        dashboard.log_images(logger, images)
-        dashboard.log_table(logger, "tables/intervention_verdicts", ["verdict"], [[v] for v in job.verdicts])
-        for name, rows in (
-            ("tables/intervention_statistics", job.stats_rows),
-            ("tables/intervention_pairs", job.pair_rows),
-            ("tables/intervention_unpaired", job.unpaired),
-        ):
-            if rows:
-                dashboard.log_table(
-                    logger, name, list(rows[0]), [[jsonable(v) for v in r.values()] for r in rows]
-                )
-    finally:
-        dashboard.finish(logger)
+def dashboard_summary(results: dict) -> dict[str, float]:
+    """The run summary: every comparison's metric statistics per scope."""
+    metrics = {}
+    for name, c in results["comparisons"].items():
+        for metric, scopes in c["metrics"].items():
+            for scope, s in scopes.items():
+                tag = scope.replace("→", "_to_")
+                for key in ("n", "mean", "ci_low", "ci_high", "cohen_dz", "bootstrap_share_positive",
+                            "wilcoxon_p", "sign_p", "t_p"):  # fmt: skip
+                    if math.isfinite(s[key]):
+                        metrics[f"interventions/{name}/{metric}/{tag}/{key}"] = s[key]
+    return metrics
+
+
+def dashboard_tables(verdicts, srows, rows, unpaired) -> dict[str, tuple[list, list[list]]]:
+    """The dashboard's tables: the verdicts, the statistics, the pairs and the unpaired transfers."""
+    tables = {"tables/intervention_verdicts": (["verdict"], [[v] for v in verdicts])}
+    for name, table in (
+        ("tables/intervention_statistics", srows),
+        ("tables/intervention_pairs", rows),
+        ("tables/intervention_unpaired", unpaired),
+    ):
+        if table:
+            tables[name] = (list(table[0]), [[jsonable(v) for v in r.values()] for r in table])
+    return tables
