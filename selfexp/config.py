@@ -18,7 +18,8 @@ from selfexp.dashboard import LoggerConfig
 from selfexp.envs.batched import check_backend
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
 from selfexp.policy import ACTIVATIONS, HEADS, INITS
-from selfexp.robots import CONES, TRAINABLE_ROBOTS
+from selfexp.robot_kinds import TRAINABLE_ROBOTS
+from selfexp.robots import CONES
 from selfexp.study import StudyConfig
 
 CARRY_MODES = ("actor", "actor_critic")

@@ -6,15 +6,34 @@ from dataclasses import dataclass
 from functools import cache, cached_property
 from pathlib import Path
 from types import ModuleType
+from typing import Protocol
 
 import mujoco
 import numpy as np
 
 import robot_assets
 
-# robots the training environment can drive (quadruped_hw is a check model for tapes, not trained); `sawyer` is
-# Meta-World's arm (selfexp.envs.metaworld), whose model comes with each task rather than from robot_assets
-TRAINABLE_ROBOTS = ("quadruped", "hexapod", "sawyer")
+
+class Robot(Protocol):
+    """A trained robot as the runner, the manifest and the tapes read it (RobotModel, SawyerArm)."""
+
+    name: str
+    joint_names: tuple[str, ...]
+    qpos_adr: np.ndarray
+    joint_lower: np.ndarray
+    joint_upper: np.ndarray
+
+    @property
+    def num_joints(self) -> int: ...
+
+    @property
+    def obs_layout(self) -> ObsLayout: ...
+
+    @property
+    def obs_dim(self) -> int: ...
+
+    @property
+    def action_dim(self) -> int: ...
 
 
 class RobotModelError(ValueError):

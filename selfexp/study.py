@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from omegaconf import OmegaConf
 
-from selfexp.robots import TRAINABLE_ROBOTS
+from selfexp.robot_kinds import TRAINABLE_ROBOTS
 
 SWEEP_RESOLVER = "selfexp.sweep"
 

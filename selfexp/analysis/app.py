@@ -34,6 +34,7 @@ from selfexp.analysis.summary import delta_statistics, tau_summary_rows
 from selfexp.analysis.tables import csv_bytes, jsonable
 from selfexp.analysis.timing import StageTimer
 from selfexp.io import DiskFull, atomic_write_bytes, atomic_write_json
+from selfexp.robot_kinds import ROBOT_KINDS
 
 STATS_FILE = "stats.json"
 CHECKPOINT_TABLE = "checkpoints.csv"
@@ -105,7 +106,8 @@ def run_info_rows(runs: list[RunInfo], structure: Structure) -> list[dict]:
 def forward_transfer_of(runs: list[RunInfo]) -> dict | None:
     """The arm's Continual World forward transfer of every continual run against the analysed single-task
     controls of the same task (selfexp.continual_world); None for robots without task success."""
-    if runs[0].robot != "sawyer":
+    kind = ROBOT_KINDS.get(runs[0].robot)
+    if kind is None or not kind.reports_success:
         return None
     controls = {r.label: r.path for r in runs if r.condition == CONTROL}
     return {

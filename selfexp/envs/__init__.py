@@ -12,10 +12,12 @@ import numpy as np
 import torch
 
 from selfexp.envs.batched import BEHAVIOR_KEYS, ENV_KEYS, BatchedMujocoEnv, EnvConfig, check_backend
+from selfexp.envs.contract import RobotEnv
 from selfexp.envs.metaworld import MetaWorldEnv
 from selfexp.envs.mjx_backend import MjxBatchedEnv
 from selfexp.envs.rewards import BEHAVIORS, TERMS, BehaviorConfig, behavior
-from selfexp.robots import METAWORLD_TASKS, TRAINABLE_ROBOTS
+from selfexp.robot_kinds import robot_kind
+from selfexp.robots import METAWORLD_TASKS
 
 __all__ = [
     "BEHAVIORS",
@@ -26,6 +28,7 @@ __all__ = [
     "EnvConfig",
     "MetaWorldEnv",
     "MjxBatchedEnv",
+    "RobotEnv",
     "deterministic_rollout",
     "make_env",
 ]
@@ -47,11 +50,10 @@ def make_env(
     num_envs: int = 1,
     seed: int = 0,
     **overrides: Any,
-) -> BatchedMujocoEnv | MetaWorldEnv:
+) -> RobotEnv:
     """A batched env of `num_envs` worlds; overrides set EnvConfig fields (e.g. max_episode_steps=200)
     or BehaviorConfig fields of a built-in behaviour (e.g. direction=-1, weights={...})."""
-    if robot not in TRAINABLE_ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(TRAINABLE_ROBOTS)}")
+    kind = robot_kind(robot)
     env_kw = {k: v for k, v in overrides.items() if k in ENV_KEYS}
     beh_kw = {k: v for k, v in overrides.items() if k in BEHAVIOR_KEYS}
     unknown = sorted(set(overrides) - set(env_kw) - set(beh_kw))
@@ -63,14 +65,14 @@ def make_env(
     beh = behavior if isinstance(behavior, BehaviorConfig) else _named_behavior(behavior)
     if beh_kw:
         beh = dataclasses.replace(beh, **beh_kw)
-    if (robot == "sawyer") != (beh.metaworld_task is not None):
-        kind = "Meta-World tasks" if robot == "sawyer" else "behaviours without metaworld_task"
+    if kind.metaworld_tasks != (beh.metaworld_task is not None):
+        what = "Meta-World tasks" if kind.metaworld_tasks else "behaviours without metaworld_task"
         raise ValueError(
-            f"behavior {beh.name!r} is not for robot {robot!r}, which trains on {kind} "
+            f"behavior {beh.name!r} is not for robot {robot!r}, which trains on {what} "
             f"(Meta-World behaviours: {', '.join(METAWORLD_TASKS)})"
         )
-    if robot == "sawyer":
-        return _make_metaworld_env(beh, num_envs, seed, env_kw)
+    if kind.metaworld_tasks:
+        return _make_metaworld_env(robot, beh, num_envs, seed, env_kw)
     cfg = EnvConfig(robot=robot, num_envs=num_envs, **env_kw)
     return (MjxBatchedEnv if cfg.backend == "mjx" else BatchedMujocoEnv)(cfg, beh, seed=seed)
 
@@ -85,7 +87,9 @@ def _named_behavior(name: str) -> BehaviorConfig:
     return _builtin_behavior(name)
 
 
-def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: dict) -> MetaWorldEnv:
+def _make_metaworld_env(
+    robot: str, beh: BehaviorConfig, num_envs: int, seed: int, env_kw: dict
+) -> MetaWorldEnv:
     """The arm's env. Of the legged env's options, those that would change it are refused; the others have
     nothing to act on (Meta-World places objects and goals itself, steps on one thread, has no torch maths to
     compile), so the runner may pass them as it does for every robot."""
@@ -99,9 +103,9 @@ def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: d
     for key, allowed in refused.items():
         if key in env_kw and env_kw[key] != allowed:
             ok = "it is Meta-World's" if allowed is None else f"only {allowed}"
-            raise ValueError(f"robot 'sawyer': {key}={env_kw[key]!r} is not an option ({ok})")
+            raise ValueError(f"robot {robot!r}: {key}={env_kw[key]!r} is not an option ({ok})")
     backend = env_kw.get("backend", "mujoco")
-    check_backend("backend", backend, "sawyer")
+    check_backend("backend", backend, robot)
     used = {k: v for k, v in env_kw.items() if k in ("max_episode_steps", "device")}
     if backend == "batched":
         from selfexp.envs.metaworld_batched import BatchedMetaWorldEnv
@@ -111,7 +115,7 @@ def _make_metaworld_env(beh: BehaviorConfig, num_envs: int, seed: int, env_kw: d
 
 
 @torch.no_grad()
-def deterministic_rollout(env: BatchedMujocoEnv, policy, num_steps: int, seed: int) -> dict[str, np.ndarray]:
+def deterministic_rollout(env: RobotEnv, policy, num_steps: int, seed: int) -> dict[str, np.ndarray]:
     """Roll out `policy.act_deterministic` from a seeded reset; returns the pre-action observations,
     joint angles (rad), actions and rewards of every world, stacked as (T, N, ...) -> squeezed for N=1."""
     env.set_seed(seed)

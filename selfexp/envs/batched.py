@@ -18,27 +18,21 @@ import numpy as np
 import torch
 from mujoco import rollout as mj_rollout
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from selfexp.envs import awake
+from selfexp.envs import awake, contract
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
-from selfexp.robots import CONES, TRAINABLE_ROBOTS, RobotModel, compile_model, robot_model
-
-# physics engines of the legged robots' env (EnvConfig.backend)
-BACKENDS = ("mujoco", "mjx")
-# the arm's envs (robot=sawyer): Meta-World's own, one after the other, or its task code batched in torch
-# (selfexp.envs.metaworld_batched, the same results)
-ARM_BACKENDS = ("mujoco", "batched")
+from selfexp.robot_kinds import LEGGED, TRAINABLE_ROBOTS, robot_kind
+from selfexp.robots import CONES, RobotModel, compile_model, robot_model
 
 
 def check_backend(key: str, backend: str, robot: str | None = None) -> None:
-    """A one-line error for an unknown physics backend, or for `mjx` where jax and mujoco-mjx are not installed."""
-    allowed = ARM_BACKENDS if robot == "sawyer" else BACKENDS
-    if backend not in allowed:
-        which = "robot 'sawyer' takes" if robot == "sawyer" else "the legged robots take"
-        raise ValueError(f"{key}={backend!r}: {which} one of {', '.join(allowed)}")
+    """A one-line error for a physics backend that `robot`'s env (None: the legged robots') does not have, or for
+    `mjx` where jax and mujoco-mjx are not installed."""
+    kind = LEGGED if robot is None else robot_kind(robot)
+    if backend not in kind.backends:
+        raise ValueError(f"{key}={backend!r}: {kind.who_takes} one of {', '.join(kind.backends)}")
     if backend == "mjx":
         missing = [m for m in ("jax", "mujoco.mjx") if importlib.util.find_spec(m) is None]
         if missing:
@@ -88,7 +82,7 @@ class EnvConfig:
     # fuse observation and reward maths with inductor (~16 s for the first env in a process from an empty
     # inductor cache, ~5 s from a warm one, 1-2 s for each further env; ~5x less overhead than eager)
     compile: bool = False
-    # physics engine (BACKENDS): `mujoco`, MuJoCo C through mujoco.rollout on CPU threads (float64); `mjx`,
+    # physics engine (selfexp.robots.LEGGED.backends): `mujoco`, MuJoCo C through mujoco.rollout on CPU threads (float64); `mjx`,
     # MuJoCo XLA on jax's device for `device` (float32, the GPU's where there is one; the `gpu` extra,
     # selfexp.envs.mjx_backend, docs/gpu.md). Observations, rewards and resets are the same torch functions
     backend: str = "mujoco"
@@ -111,7 +105,10 @@ class EnvConfig:
 
 
 class BatchedMujocoEnv(EnvBase):
-    """N worlds of one robot and one behaviour, batch_size=[N], float32 tensors."""
+    """N worlds of one robot and one behaviour, batch_size=[N], float32 tensors (a contract.RobotEnv)."""
+
+    # the legged robots' behaviours have rewards, no task to succeed at (selfexp.robots.LEGGED)
+    reports_success = LEGGED.reports_success
 
     def __init__(self, cfg: EnvConfig, behavior: R.BehaviorConfig, seed: int = 0):
         super().__init__(device=torch.device(cfg.device), batch_size=torch.Size([cfg.num_envs]))
@@ -242,25 +239,7 @@ class BatchedMujocoEnv(EnvBase):
 
     # ----------------------------------------------------------------- specs
     def _make_specs(self) -> None:
-        n, j, dev = self.num_envs, self.robot.num_joints, self.device
-        terms = {k: Unbounded(shape=(n, 1), dtype=torch.float32, device=dev) for k in self.behavior.weights}
-        self.observation_spec = Composite(
-            observation=Unbounded(shape=(n, self.robot.obs_dim), dtype=torch.float32, device=dev),
-            joint_pos=Unbounded(shape=(n, j), dtype=torch.float32, device=dev),
-            step_count=Unbounded(shape=(n, 1), dtype=torch.int64, device=dev),
-            reward_terms=Composite(terms, shape=(n,), device=dev),
-            shape=(n,),
-            device=dev,
-        )
-        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, self._nu), dtype=torch.float32, device=dev)
-        self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=dev)
-        self.done_spec = Composite(
-            done=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            terminated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            truncated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            shape=(n,),
-            device=dev,
-        )
+        contract.make_specs(self, self.robot, self.behavior.weights, reports_success=self.reports_success)
 
     # ----------------------------------------------------------------- state
     def _state_tensor(self) -> torch.Tensor:
@@ -356,27 +335,11 @@ class BatchedMujocoEnv(EnvBase):
         np.clip(a[:, None, :], -1.0, 1.0, out=self._ctrl)
 
     def _check_action_shape(self, action: torch.Tensor) -> None:
-        expected = (self.num_envs, self._nu)
-        if tuple(action.shape) != expected:
-            raise ValueError(
-                f"action has shape {tuple(action.shape)}, but robot {self.cfg.robot!r} with num_envs="
-                f"{self.num_envs} takes actions of shape {expected}"
-            )
+        contract.check_action_shape(action, self.num_envs, self.robot)
 
-    @staticmethod
-    def _finite_action_numpy(action: torch.Tensor) -> np.ndarray:
-        """The action batch as float32 numpy on the CPU (a view where it is there), refused if not finite."""
-        # numpy on a zero-copy view: a few microseconds, where the same checks as torch ops cost ~0.1 ms a step
-        a = action.detach().to(device="cpu", dtype=torch.float32).numpy()
-        if not np.isfinite(a).all():
-            raise BatchedMujocoEnv._nonfinite_action(np.flatnonzero(~np.isfinite(a).all(-1)).tolist())
-        return a
-
-    @staticmethod
-    def _nonfinite_action(rows: list[int]) -> ValueError:
-        return ValueError(
-            f"action contains NaN or inf in world(s) {rows[:10]}{'...' if len(rows) > 10 else ''}"
-        )
+    # the action checks the Meta-World envs share (selfexp.envs.contract), where the MJX backend reaches them
+    _finite_action_numpy = staticmethod(contract.finite_action_numpy)
+    _nonfinite_action = staticmethod(contract.nonfinite_action)
 
     def _compute(
         self,

@@ -14,9 +14,10 @@ import warnings
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from selfexp.envs import contract
+from selfexp.robot_kinds import ARM
 from selfexp.robots import METAWORLD_TASKS, SawyerArm
 
 # what Meta-World's own step allows before it refuses to go on without a reset (SawyerXYZEnv.max_path_length)
@@ -55,7 +56,11 @@ def task_world(mt1, task: str, seed: int):
 
 
 class MetaWorldEnv(EnvBase):
-    """N worlds of one Meta-World task, batch_size=[N]; float32 observations, Meta-World's reward and success."""
+    """N worlds of one Meta-World task, batch_size=[N]; float32 observations, Meta-World's reward and success
+    (a contract.RobotEnv)."""
+
+    # Meta-World's info["success"] of every step, and the episode's (contract.SUCCESS_KEYS)
+    reports_success = ARM.reports_success
 
     def __init__(
         self,
@@ -90,31 +95,9 @@ class MetaWorldEnv(EnvBase):
 
     # ----------------------------------------------------------------- specs
     def _make_specs(self) -> None:
-        n, dev = self.num_envs, self.device
-        f32 = torch.float32
-        terms = {k: Unbounded(shape=(n, 1), dtype=f32, device=dev) for k in ("metaworld", *INFO_TERMS)}
-        self.observation_spec = Composite(
-            observation=Unbounded(shape=(n, self.robot.obs_dim), dtype=f32, device=dev),
-            joint_pos=Unbounded(shape=(n, self.robot.num_joints), dtype=f32, device=dev),
-            step_count=Unbounded(shape=(n, 1), dtype=torch.int64, device=dev),
-            # Meta-World's info["success"] of the step (1.0 when the task's goal condition holds)
-            success=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            # whether any step of the episode so far succeeded: an episode's success as Meta-World's evaluation
-            # counts it (it ends episodes at their first success)
-            episode_success=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            reward_terms=Composite(terms, shape=(n,), device=dev),
-            shape=(n,),
-            device=dev,
-        )
-        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, 4), dtype=f32, device=dev)
-        self.reward_spec = Unbounded(shape=(n, 1), dtype=f32, device=dev)
-        self.done_spec = Composite(
-            done=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            terminated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            truncated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            shape=(n,),
-            device=dev,
-        )
+        # Meta-World's reward, and the parts of it its info reports
+        terms = ("metaworld", *INFO_TERMS)
+        contract.make_specs(self, self.robot, terms, reports_success=self.reports_success)
 
     # ----------------------------------------------------------------- helpers
     def _joint_pos(self) -> torch.Tensor:
@@ -162,19 +145,8 @@ class MetaWorldEnv(EnvBase):
 
     def _checked_action(self, action: torch.Tensor) -> np.ndarray:
         """The action as Meta-World receives it (float32, clipped to [-1, 1]), or a one-line error."""
-        n = self.num_envs
-        if tuple(action.shape) != (n, 4):
-            raise ValueError(
-                f"action has shape {tuple(action.shape)}, but robot 'sawyer' with num_envs={n} takes actions "
-                f"of shape {(n, 4)}"
-            )
-        a = action.detach().to(device="cpu", dtype=torch.float32).numpy()
-        if not np.isfinite(a).all():
-            bad = np.flatnonzero(~np.isfinite(a).all(-1)).tolist()
-            raise ValueError(
-                f"action contains NaN or inf in world(s) {bad[:10]}{'...' if len(bad) > 10 else ''}"
-            )
-        return np.clip(a, -1.0, 1.0)
+        contract.check_action_shape(action, self.num_envs, self.robot)
+        return np.clip(contract.finite_action_numpy(action), -1.0, 1.0)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n = self.num_envs
@@ -235,6 +207,10 @@ class MetaWorldEnv(EnvBase):
     def physics_threads(self) -> int:
         """Worlds step one after the other on the calling thread."""
         return 1
+
+    def bytes_per_world(self) -> int:
+        """0: each world is Meta-World's own env, which allocates its physics itself (not sized at start-up)."""
+        return 0
 
     def limit_physics_threads(self, k: int) -> None:
         """Nothing to limit: the worlds step on the calling thread (the batched env's slices of worlds are fixed

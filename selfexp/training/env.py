@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from selfexp.config import TrainConfig
-from selfexp.envs import BatchedMujocoEnv, make_env
+from selfexp.envs import RobotEnv, make_env
 
 
 def env_options(tc: TrainConfig) -> dict[str, Any]:
@@ -22,7 +22,7 @@ def env_options(tc: TrainConfig) -> dict[str, Any]:
 
 def make_train_env(
     tc: TrainConfig, behavior: str, *, num_envs: int, seed: int, keep_awake: bool = False
-) -> BatchedMujocoEnv:
+) -> RobotEnv:
     """The env of one behaviour of the run, with how this job runs it (device, compiled maths, awake cores)."""
     return make_env(
         tc.robot.name,

@@ -16,7 +16,7 @@ import yaml
 
 from selfexp import continual_world, cores, dashboard, interrupt, memory, rundir
 from selfexp.config import TrainConfig
-from selfexp.envs import BatchedMujocoEnv, deterministic_rollout
+from selfexp.envs import RobotEnv, deterministic_rollout
 from selfexp.io import load_tensors
 from selfexp.memory import Need, SizeTooBig
 from selfexp.monitor import SelfMonitor
@@ -155,10 +155,10 @@ class CurriculumRunner:
         self.robot = probe.robot
         self.action_spec_1 = probe.action_spec
         self.control_dt = float(probe.control_dt)
-        has_success = "episode_success" in probe.observation_spec.keys()
-        world_bytes = probe.bytes_per_world() if isinstance(probe, BatchedMujocoEnv) else 0
+        self.reports_success = probe.reports_success
+        world_bytes = probe.bytes_per_world()
         probe.close()
-        if cfg.plateau.pass_metric == "success" and not has_success:
+        if cfg.plateau.pass_metric == "success" and not self.reports_success:
             raise ValueError(
                 f"plateau.pass_metric=success: robot {cfg.robot.name!r} reports no task success; use return"
             )
@@ -189,9 +189,7 @@ class CurriculumRunner:
             raise SizeTooBig(too_big)
 
     # --------------------------------------------------------------------------------- environment
-    def _make_env(
-        self, behavior: str, *, num_envs: int, seed: int, keep_awake: bool = False
-    ) -> BatchedMujocoEnv:
+    def _make_env(self, behavior: str, *, num_envs: int, seed: int, keep_awake: bool = False) -> RobotEnv:
         return make_train_env(self.cfg, behavior, num_envs=num_envs, seed=seed, keep_awake=keep_awake)
 
     # --------------------------------------------------------------------------------- manifest
@@ -358,7 +356,7 @@ class CurriculumRunner:
             if self.logger is not None:
                 rows = summary_rows(manifest)
                 dashboard.log_table(self.logger, "phases", SUMMARY_COLUMNS, rows)
-            if self.cfg.robot.name == "sawyer":
+            if self.reports_success:  # Continual World's metrics are task success rates
                 self._continual_world_metrics()
         finally:
             watch.close(wait=False)  # after an error or Ctrl-C: the queued analyses are dropped
