@@ -11,7 +11,7 @@ from torchrl.envs.utils import check_env_specs
 
 from selfexp.envs import BatchedMetaWorldEnv, MetaWorldEnv, make_env
 from selfexp.envs.metaworld import INFO_TERMS, task_benchmark, task_world, world_seed
-from selfexp.envs.metaworld_batched import TASKS
+from selfexp.envs.metaworld_tasks import TASKS
 from selfexp.robots import METAWORLD_TASKS
 
 STEPS = 230  # past the 200-step episode's end: the replay crosses a reset
@@ -143,8 +143,8 @@ def test_a_worker_that_dies_is_reported_in_one_line():
     env = BatchedMetaWorldEnv("window-close-v3", num_envs=2, seed=0, workers=1)
     try:
         td = env.reset()
-        env._procs[0].kill()
-        env._procs[0].join()
+        env._pool._procs[0].kill()
+        env._pool._procs[0].join()
         td.set("action", torch.zeros(2, 4))
         with pytest.raises(RuntimeError, match=r"^the Meta-World worker of worlds 1-1 exited$"):
             env.step(td)
