@@ -17,7 +17,7 @@ from selfexp import dashboard
 from selfexp.dashboard import LoggerConfig
 from selfexp.envs.batched import check_backend
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
-from selfexp.policy import ACTIVATIONS, HEADS, INITS
+from selfexp.policy import NetworkConfig
 from selfexp.robot_kinds import TRAINABLE_ROBOTS
 from selfexp.robots import CONES
 from selfexp.study import StudyConfig
@@ -130,42 +130,6 @@ class CurriculumConfig:
     @property
     def is_control(self) -> bool:
         return len(set(self.behaviors)) == 1
-
-
-@dataclass
-class NetworkConfig:
-    """Actor and critic MLPs."""
-
-    depth: int = 2
-    width: int = 150
-    # relu | elu | tanh | leaky_relu
-    activation: str = "relu"
-    # LayerNorm -> tanh after the first linear layer (the Continual World actor)
-    layernorm_tanh_first: bool = False
-    # negative slope of leaky_relu (PyTorch's default 0.01; TensorFlow's 0.2 in the Continual World agent)
-    leaky_relu_slope: float = 0.01
-    # LayerNorm epsilon (PyTorch's default 1e-5; Keras' 1e-3 in the Continual World agent)
-    layernorm_eps: float = 1e-5
-    # softplus: one head, loc and a biased-softplus scale; log_std: separate loc and log-std heads, log std
-    # clipped to [-20, 2] (Continual World)
-    head: str = "softplus"
-    # torch: PyTorch's default init; glorot: glorot-uniform weights and zero biases (Keras', Continual World)
-    init: str = "torch"
-    # critics built with the actor's trunk (its first layer and slope; Continual World); false: TorchRL's MLP
-    critic_like_actor: bool = False
-
-    def __post_init__(self) -> None:
-        if self.depth < 1:
-            raise ValueError(f"network.depth={self.depth}: must be >= 1")
-        if self.width < 1:
-            raise ValueError(f"network.width={self.width}: must be >= 1")
-        _require_choice("network.activation", self.activation, ACTIVATIONS)
-        _require_choice("network.head", self.head, HEADS)
-        _require_choice("network.init", self.init, INITS)
-        if not self.leaky_relu_slope >= 0:
-            raise ValueError(f"network.leaky_relu_slope={self.leaky_relu_slope}: must be >= 0")
-        if not self.layernorm_eps > 0:
-            raise ValueError(f"network.layernorm_eps={self.layernorm_eps}: must be > 0")
 
 
 @dataclass

@@ -33,7 +33,7 @@ def synthetic_run(tmp_path: Path, robot: str = "quadruped", behaviors=("walk", "
     const = robot_assets.constants(robot)
     run = tmp_path / "run"
     run.mkdir()
-    spec = NetworkSpec(OBS_DIM, len(const.JOINT_NAMES), depth=2, width=16)
+    spec = NetworkSpec(obs_dim=OBS_DIM, act_dim=len(const.JOINT_NAMES), depth=2, width=16)
     robot_info = {
         "name": robot,
         "joint_names": list(const.JOINT_NAMES),

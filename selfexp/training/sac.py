@@ -37,18 +37,7 @@ def _skips_steps_on_device(optimizer: torch.optim.Optimizer) -> bool:
 
 
 def network_spec(net: NetworkConfig, obs_dim: int, act_dim: int) -> NetworkSpec:
-    return NetworkSpec(
-        obs_dim=obs_dim,
-        act_dim=act_dim,
-        depth=net.depth,
-        width=net.width,
-        activation=net.activation,
-        layernorm_tanh_first=net.layernorm_tanh_first,
-        leaky_relu_slope=net.leaky_relu_slope,
-        layernorm_eps=net.layernorm_eps,
-        head=net.head,
-        init=net.init,
-    )
+    return NetworkSpec.of(net, obs_dim, act_dim)
 
 
 def make_actor(spec: NetworkSpec, action_spec, device: torch.device) -> ProbabilisticActor:
