@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import torch
+import yaml
 
 from selfexp.envs.state import DOF_VEL_SCALE, BodyState
 from selfexp.robots import METAWORLD_TASKS
@@ -178,24 +180,27 @@ class BehaviorConfig:
         )
 
 
-WALK = BehaviorConfig(
-    name="walk",
-    weights={
-        "progress": 1.0,
-        "alive": 0.5,
-        "upright": 0.1,
-        "heading": 0.5,
-        "action_cost": -0.005,
-        "energy_cost": -0.05,
-        "joint_limit_cost": -1.0,
-    },
-)
-WIGGLE = BehaviorConfig(
-    name="wiggle",
-    weights={"yaw_rate": 2.0, "backward_yaw": -1.0, "drift": -0.5, "jerk": -1.0, "streak": 0.1},
-)
-BOB = BehaviorConfig(name="bob", weights={"upward_velocity": 8.0, "drift": -2.0, "jerk": -1.0})
-BEHAVIORS: dict[str, BehaviorConfig] = {b.name: b for b in (WALK, WIGGLE, BOB)}
+# the built-in legged behaviours, in the curriculum's order: their weights and parameters are conf/behavior/<name>.yaml
+# (what the training app composes), read here for make_env's named behaviours
+BUILTIN = ("walk", "wiggle", "bob")
+BEHAVIOR_CONF = Path(__file__).resolve().parents[2] / "conf" / "behavior"
+
+
+def _load_behavior(name: str) -> BehaviorConfig:
+    """conf/behavior/<name>.yaml as a BehaviorConfig, checked against its schema as the training app does."""
+    from omegaconf import OmegaConf
+
+    path = BEHAVIOR_CONF / f"{name}.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{path}: the built-in behaviour's config is missing (selfexp runs from its source tree)"
+        )
+    data = yaml.safe_load(path.read_text())
+    data.pop("defaults", None)
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(BehaviorConfig), data))
+
+
+BEHAVIORS: dict[str, BehaviorConfig] = {name: _load_behavior(name) for name in BUILTIN}
 
 
 def behavior(name: str) -> BehaviorConfig:
