@@ -15,10 +15,9 @@ from dataclasses import dataclass, field
 
 from selfexp import dashboard
 from selfexp.dashboard import LoggerConfig
-from selfexp.envs.batched import check_backend
 from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
 from selfexp.policy import NetworkConfig
-from selfexp.robot_kinds import TRAINABLE_ROBOTS
+from selfexp.robot_kinds import TRAINABLE_ROBOTS, check_backend
 from selfexp.robots import CONES
 from selfexp.study import StudyConfig
 

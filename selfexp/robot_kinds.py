@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
 
 
@@ -39,3 +40,18 @@ def robot_kind(robot: str) -> RobotKind:
     if robot not in ROBOT_KINDS:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(TRAINABLE_ROBOTS)}")
     return ROBOT_KINDS[robot]
+
+
+def check_backend(key: str, backend: str, robot: str | None = None) -> None:
+    """A one-line error for a physics backend that `robot`'s env (None: the legged robots') does not have, or for
+    `mjx` where jax and mujoco-mjx are not installed."""
+    kind = LEGGED if robot is None else robot_kind(robot)
+    if backend not in kind.backends:
+        raise ValueError(f"{key}={backend!r}: {kind.who_takes} one of {', '.join(kind.backends)}")
+    if backend == "mjx":
+        missing = [m for m in ("jax", "mujoco.mjx") if importlib.util.find_spec(m) is None]
+        if missing:
+            raise ValueError(
+                f"{key}=mjx needs {' and '.join(missing)}, which this environment lacks: "
+                'pip install -e ".[gpu]" (jax and mujoco-mjx, docs/gpu.md)'
+            )

@@ -16,7 +16,7 @@ import pytest
 import torch
 
 from selfexp.envs import make_env
-from selfexp.envs.batched import EnvConfig
+from selfexp.envs.env_config import EnvConfig
 
 HAVE_MJX = all(importlib.util.find_spec(m) is not None for m in ("jax", "mujoco.mjx"))
 needs_mjx = pytest.mark.skipif(
