@@ -10,10 +10,12 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from selfexp.envs import BEHAVIORS, make_env
+from selfexp.envs import BEHAVIORS, RobotEnv, make_env
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
 from selfexp.envs.batched import BatchedMujocoEnv
+from selfexp.envs.contract import SUCCESS_KEYS
+from selfexp.robot_kinds import robot_kind
 from selfexp.robots import SAWYER_OBSERVATION, robot_model
 
 OBS_DIM = {"quadruped": 36, "hexapod": 66}
@@ -29,6 +31,43 @@ def test_check_env_specs_for_every_robot_and_behavior(robot, behavior):
     assert td["observation"].dtype == torch.float32
     assert env.action_spec.shape == (3, robot_model(robot).num_joints)
     env.close()
+
+
+# one small env of each class: (make_env's robot, behaviour, options)
+CONTRACT_ENVS = {
+    "BatchedMujocoEnv": ("quadruped", "walk", {}),
+    "MetaWorldEnv": ("sawyer", "hammer", {}),
+    "BatchedMetaWorldEnv": ("sawyer", "hammer", {"backend": "batched"}),
+}
+
+
+@pytest.mark.parametrize("name", list(CONTRACT_ENVS))
+def test_every_env_class_meets_the_env_contract_and_reports_success_as_its_flag_says(name):
+    robot, behavior, options = CONTRACT_ENVS[name]
+    env = make_env(robot, behavior, num_envs=2, seed=0, max_episode_steps=4, **options)
+    try:
+        assert type(env).__name__ == name and isinstance(env, RobotEnv)
+        assert env.reports_success == robot_kind(robot).reports_success == (robot == "sawyer")
+        assert env.num_envs == 2 and env.control_dt > 0
+        assert env.physics_threads >= 1 and env.bytes_per_world() >= 0
+        env.limit_physics_threads(1)
+        assert env.action_spec.shape == (2, env.robot.action_dim)
+        assert env.observation_spec["observation"].shape == (2, env.robot.obs_dim)
+        assert env.observation_spec["joint_pos"].shape == (2, env.robot.num_joints)
+        check_env_specs(env)
+        roll = env.rollout(5, break_when_any_done=False)
+        for keys in (env.observation_spec.keys(), roll.keys(), roll["next"].keys()):
+            assert all((k in keys) == env.reports_success for k in SUCCESS_KEYS)
+        if env.reports_success:
+            # an episode's success is any step's, and a new episode starts without one
+            success, episode = (
+                roll["next", "success"].squeeze(-1),
+                roll["next", "episode_success"].squeeze(-1),
+            )
+            assert torch.equal(episode[:, :4], torch.cummax(success[:, :4].int(), dim=1).values.bool())
+            assert not roll["episode_success"][:, 0].any()
+    finally:
+        env.close()
 
 
 def _state(robot="quadruped", *, linvel=(0, 0, 0), angvel=(0, 0, 0), action=None, prev_action=None, n=1):
