@@ -29,7 +29,7 @@ from selfexp.robots import RobotModel, compile_model, robot_model
 class BatchedMujocoEnv(EnvBase):
     """N worlds of one robot and one behaviour, batch_size=[N], float32 tensors (a contract.RobotEnv)."""
 
-    # the legged robots' behaviours have rewards, no task to succeed at (selfexp.robots.LEGGED)
+    # the legged robots' behaviours have rewards, no task to succeed at (selfexp.robot_kinds.LEGGED)
     reports_success = LEGGED.reports_success
 
     def __init__(self, cfg: EnvConfig, behavior: R.BehaviorConfig, seed: int = 0):

@@ -50,9 +50,10 @@ class EnvConfig:
     # fuse observation and reward maths with inductor (~16 s for the first env in a process from an empty
     # inductor cache, ~5 s from a warm one, 1-2 s for each further env; ~5x less overhead than eager)
     compile: bool = False
-    # physics engine (selfexp.robots.LEGGED.backends): `mujoco`, MuJoCo C through mujoco.rollout on CPU threads (float64); `mjx`,
-    # MuJoCo XLA on jax's device for `device` (float32, the GPU's where there is one; the `gpu` extra,
-    # selfexp.envs.mjx_backend, docs/gpu.md). Observations, rewards and resets are the same torch functions
+    # physics engine (selfexp.robot_kinds.LEGGED.backends): `mujoco`, MuJoCo C through mujoco.rollout on CPU
+    # threads (float64); `mjx`, MuJoCo XLA on jax's device for `device` (float32, the GPU's where there is one; the
+    # `gpu` extra, selfexp.envs.mjx_backend, docs/gpu.md). Observations, rewards and resets are the same torch
+    # functions
     backend: str = "mujoco"
 
     def __post_init__(self) -> None:
