@@ -31,12 +31,12 @@ METRICS_FILE = "continual_world.json"
 
 @torch.no_grad()
 def success_rate(
-    policy: PolicyNet, robot: str, behavior: str, *, episodes: int, seed: int, max_episode_steps: int = 200
+    policy: PolicyNet, behavior: str, *, episodes: int, seed: int, max_episode_steps: int = 200
 ) -> float:
-    """Share of `episodes` deterministic episodes of `policy` on `robot`'s `behavior` with a success at any step."""
+    """Share of `episodes` deterministic episodes of `policy` on `behavior` with a success at any step."""
     from selfexp.envs import make_env
 
-    env = make_env(robot, behavior, num_envs=episodes, seed=seed, max_episode_steps=max_episode_steps)
+    env = make_env("sawyer", behavior, num_envs=episodes, seed=seed, max_episode_steps=max_episode_steps)
     td = env.reset()
     for _ in range(max_episode_steps):
         td["action"] = policy.act_deterministic(td["observation"])
@@ -49,7 +49,6 @@ def continual_world_metrics(run: str | Path, *, episodes: int = 10, seed: int = 
     """Per-task success after every finished phase, and per cycle the average success and forgetting."""
     run = Path(run)
     manifest = rundir.read_manifest(run)
-    robot = manifest["robot"]["name"]
     tasks = list(dict.fromkeys(manifest["curriculum"]["behaviors"]))
     steps = int(manifest["robot"]["max_episode_steps"])
     per_cycle = len(manifest["curriculum"]["behaviors"])
@@ -62,7 +61,7 @@ def continual_world_metrics(run: str | Path, *, episodes: int = 10, seed: int = 
         else:
             net = rundir.load_actor(run / policy_ckpt, manifest)
             success = {
-                t: success_rate(net, robot, t, episodes=episodes, seed=seed + i, max_episode_steps=steps)
+                t: success_rate(net, t, episodes=episodes, seed=seed + i, max_episode_steps=steps)
                 for i, t in enumerate(tasks)
             }
         rows.append(
