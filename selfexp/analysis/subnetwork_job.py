@@ -18,6 +18,7 @@ from selfexp.analysis.outputs import JobOutputs
 from selfexp.analysis.subnetwork_report import render_figures, report_html, stats_rows
 from selfexp.analysis.summary import delta_statistics, tau_summary_rows
 from selfexp.analysis.tables import csv_bytes, jsonable
+from selfexp.robot_kinds import ROBOT_KINDS
 from selfexp.subnet.rows import ALL_LAYERS, checkpoint_rows, labels_for_tau, transition_rows
 from selfexp.subnet.runs import CONTINUAL, CONTROL, RunInfo
 from selfexp.subnet.settings import STATE_POOLS
@@ -85,7 +86,8 @@ def run_info_rows(runs: list[RunInfo], structure: Structure) -> list[dict]:
 def forward_transfer_of(runs: list[RunInfo]) -> dict | None:
     """The arm's Continual World forward transfer of every continual run against the analysed single-task
     controls of the same task (selfexp.continual_world); None for robots without task success."""
-    if runs[0].robot != "sawyer":
+    kind = ROBOT_KINDS.get(runs[0].robot)
+    if kind is None or not kind.reports_success:
         return None
     controls = {r.label: r.path for r in runs if r.condition == CONTROL}
     return {

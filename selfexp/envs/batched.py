@@ -9,109 +9,28 @@ EnvConfig.backend="mjx" the physics runs on MuJoCo XLA instead (selfexp.envs.mjx
 
 from __future__ import annotations
 
-import importlib.util
 import time
-from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
 import torch
 from mujoco import rollout as mj_rollout
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from selfexp.envs import awake
+from selfexp.envs import awake, contract
 from selfexp.envs import rewards as R
 from selfexp.envs import state as S
-from selfexp.robots import CONES, TRAINABLE_ROBOTS, RobotModel, compile_model, robot_model
-
-# physics engines of the legged robots' env (EnvConfig.backend)
-BACKENDS = ("mujoco", "mjx")
-# the arm's envs (robot=sawyer): Meta-World's own, one after the other, or its task code batched in torch
-# (selfexp.envs.metaworld_batched, the same results)
-ARM_BACKENDS = ("mujoco", "batched")
-
-
-def check_backend(key: str, backend: str, robot: str | None = None) -> None:
-    """A one-line error for an unknown physics backend, or for `mjx` where jax and mujoco-mjx are not installed."""
-    allowed = ARM_BACKENDS if robot == "sawyer" else BACKENDS
-    if backend not in allowed:
-        which = "robot 'sawyer' takes" if robot == "sawyer" else "the legged robots take"
-        raise ValueError(f"{key}={backend!r}: {which} one of {', '.join(allowed)}")
-    if backend == "mjx":
-        missing = [m for m in ("jax", "mujoco.mjx") if importlib.util.find_spec(m) is None]
-        if missing:
-            raise ValueError(
-                f"{key}=mjx needs {' and '.join(missing)}, which this environment lacks: "
-                'pip install -e ".[gpu]" (jax and mujoco-mjx, docs/gpu.md)'
-            )
-
-
-@dataclass
-class EnvConfig:
-    """Settings of the batched environment (the `robot` config group sets the robot's own)."""
-
-    robot: str = "quadruped"
-    num_envs: int = 1
-    # control steps per episode; episodes end on this time limit, reported as `truncated`
-    max_episode_steps: int = 1000
-    # physics steps per control step (1/120 s each: 60 Hz control)
-    substeps: int = 2
-    # end an episode with `terminated` when the torso falls below the robot's fall height
-    terminate_on_fall: bool = False
-    # uniform noise on joint angles (rad) and Gaussian noise on velocities at reset
-    reset_noise_scale: float = 0.1
-    # the walk target is this far along +x (m)
-    target_distance: float = 1000.0
-    # MuJoCo threads (0: automatic, at most torch's intra-op thread count, which follows OMP_NUM_THREADS, the CPU
-    # affinity mask and profile.threads, so parallel sweep jobs and cluster allocations share the cores they are
-    # given; and no more than there is physics for, see below)
-    nthread: int = 0
-    # with nthread=0, each thread needs this much single-threaded physics per control step (milliseconds, timed
-    # at construction): handing worlds to MuJoCo's pool costs time every step, and below this the calling thread
-    # alone is faster. None: 0.75, or 0.2 with keep_cores_awake, both measured on the 2-vCPU VM of
-    # benchmarks/env_throughput.py, where a second thread pays from ~1.5 ms (the quadruped from ~96 worlds, the
-    # hexapod from ~48), and from ~0.4 ms with the cores kept awake; 0 always uses them all
-    min_physics_ms_per_thread: float | None = None
-    # while the env is open, keep every CPU of the process busy when otherwise idle (one SCHED_IDLE spinning
-    # thread per CPU, selfexp.envs.awake), for machines whose idle CPUs halt and wake up slow, as on the VM
-    # above, where it made 64 quadruped worlds 25-40 % faster (on two threads); the CPUs then show as fully busy.
-    # Linux only
-    keep_cores_awake: bool = False
-    # torch device for observations and rewards (physics stays on the CPU)
-    device: str = "cpu"
-    # another MJCF file for the robot (same joints and actuators as its constants module)
-    xml_path: str | None = None
-    # friction cone set at load (selfexp.robots.CONES); None = the model file's (pyramidal for the bundled robots)
-    cone: str | None = None
-    # fuse observation and reward maths with inductor (~16 s for the first env in a process from an empty
-    # inductor cache, ~5 s from a warm one, 1-2 s for each further env; ~5x less overhead than eager)
-    compile: bool = False
-    # physics engine (BACKENDS): `mujoco`, MuJoCo C through mujoco.rollout on CPU threads (float64); `mjx`,
-    # MuJoCo XLA on jax's device for `device` (float32, the GPU's where there is one; the `gpu` extra,
-    # selfexp.envs.mjx_backend, docs/gpu.md). Observations, rewards and resets are the same torch functions
-    backend: str = "mujoco"
-
-    def __post_init__(self) -> None:
-        if self.robot not in TRAINABLE_ROBOTS:
-            raise ValueError(f"unknown robot {self.robot!r}; choose one of {', '.join(TRAINABLE_ROBOTS)}")
-        for name in ("num_envs", "max_episode_steps", "substeps"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.nthread < 0:
-            raise ValueError(f"nthread must be >= 0, got {self.nthread}")
-        if self.cone is not None and self.cone not in CONES:
-            raise ValueError(f"cone={self.cone!r}: choose one of {', '.join(CONES)}")
-        check_backend("backend", self.backend)
-        if self.min_physics_ms_per_thread is None:
-            self.min_physics_ms_per_thread = 0.2 if self.keep_cores_awake else 0.75
-        if not self.min_physics_ms_per_thread >= 0:
-            raise ValueError(f"min_physics_ms_per_thread must be >= 0, got {self.min_physics_ms_per_thread}")
+from selfexp.envs.env_config import EnvConfig
+from selfexp.robot_kinds import LEGGED
+from selfexp.robots import RobotModel, compile_model, robot_model
 
 
 class BatchedMujocoEnv(EnvBase):
-    """N worlds of one robot and one behaviour, batch_size=[N], float32 tensors."""
+    """N worlds of one robot and one behaviour, batch_size=[N], float32 tensors (a contract.RobotEnv)."""
+
+    # the legged robots' behaviours have rewards, no task to succeed at (selfexp.robot_kinds.LEGGED)
+    reports_success = LEGGED.reports_success
 
     def __init__(self, cfg: EnvConfig, behavior: R.BehaviorConfig, seed: int = 0):
         super().__init__(device=torch.device(cfg.device), batch_size=torch.Size([cfg.num_envs]))
@@ -242,25 +161,7 @@ class BatchedMujocoEnv(EnvBase):
 
     # ----------------------------------------------------------------- specs
     def _make_specs(self) -> None:
-        n, j, dev = self.num_envs, self.robot.num_joints, self.device
-        terms = {k: Unbounded(shape=(n, 1), dtype=torch.float32, device=dev) for k in self.behavior.weights}
-        self.observation_spec = Composite(
-            observation=Unbounded(shape=(n, self.robot.obs_dim), dtype=torch.float32, device=dev),
-            joint_pos=Unbounded(shape=(n, j), dtype=torch.float32, device=dev),
-            step_count=Unbounded(shape=(n, 1), dtype=torch.int64, device=dev),
-            reward_terms=Composite(terms, shape=(n,), device=dev),
-            shape=(n,),
-            device=dev,
-        )
-        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, self._nu), dtype=torch.float32, device=dev)
-        self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=dev)
-        self.done_spec = Composite(
-            done=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            terminated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            truncated=Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev),
-            shape=(n,),
-            device=dev,
-        )
+        contract.make_specs(self, self.robot, self.behavior.weights, reports_success=self.reports_success)
 
     # ----------------------------------------------------------------- state
     def _state_tensor(self) -> torch.Tensor:
@@ -356,27 +257,11 @@ class BatchedMujocoEnv(EnvBase):
         np.clip(a[:, None, :], -1.0, 1.0, out=self._ctrl)
 
     def _check_action_shape(self, action: torch.Tensor) -> None:
-        expected = (self.num_envs, self._nu)
-        if tuple(action.shape) != expected:
-            raise ValueError(
-                f"action has shape {tuple(action.shape)}, but robot {self.cfg.robot!r} with num_envs="
-                f"{self.num_envs} takes actions of shape {expected}"
-            )
+        contract.check_action_shape(action, self.num_envs, self.robot)
 
-    @staticmethod
-    def _finite_action_numpy(action: torch.Tensor) -> np.ndarray:
-        """The action batch as float32 numpy on the CPU (a view where it is there), refused if not finite."""
-        # numpy on a zero-copy view: a few microseconds, where the same checks as torch ops cost ~0.1 ms a step
-        a = action.detach().to(device="cpu", dtype=torch.float32).numpy()
-        if not np.isfinite(a).all():
-            raise BatchedMujocoEnv._nonfinite_action(np.flatnonzero(~np.isfinite(a).all(-1)).tolist())
-        return a
-
-    @staticmethod
-    def _nonfinite_action(rows: list[int]) -> ValueError:
-        return ValueError(
-            f"action contains NaN or inf in world(s) {rows[:10]}{'...' if len(rows) > 10 else ''}"
-        )
+    # the action checks the Meta-World envs share (selfexp.envs.contract), where the MJX backend reaches them
+    _finite_action_numpy = staticmethod(contract.finite_action_numpy)
+    _nonfinite_action = staticmethod(contract.nonfinite_action)
 
     def _compute(
         self,
@@ -541,7 +426,3 @@ class BatchedMujocoEnv(EnvBase):
     def physics_threads(self) -> int:
         """How many threads step the worlds (EnvConfig.nthread, or the automatic choice of nthread=0)."""
         return self._nthread
-
-
-ENV_KEYS = {f.name for f in fields(EnvConfig)} - {"robot", "num_envs"}
-BEHAVIOR_KEYS = {f.name for f in fields(R.BehaviorConfig)} - {"name"}
