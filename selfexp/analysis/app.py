@@ -1,7 +1,7 @@
 """The analysis app: runs in, one analysis job, its outputs written and logged to the dashboard.
 
 The job is the subnetwork analysis of training runs (selfexp.analysis.subnetwork_job) or, for transfer runs, the
-interventions' paired statistics (selfexp.analysis.transfer). Either computes every result and renders every
+interventions' paired statistics (selfexp.analysis.transfer_job). Either computes every result and renders every
 figure in memory (selfexp.analysis.outputs.JobOutputs) before the first output file is written, so a bad input
 stops the job with one clear message and never leaves half a set of outputs; one writer and one dashboard path
 serve both.
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from selfexp import interrupt
-from selfexp.analysis import importers, subnetwork_job, transfer
+from selfexp.analysis import importers, subnetwork_job, transfer, transfer_job
 from selfexp.analysis.config import AnalysisConfig, VariantConfig, validate
 from selfexp.analysis.discovery import discover, resolve_runs
 from selfexp.analysis.outputs import REPORT_FILE, JobOutputs, finish_stats, log_outputs, write_outputs
@@ -54,7 +54,7 @@ def analysis_job(
     with timer.stage("discovery"):
         paths = resolve_runs(list(cfg.runs), cfg.runs_root)
     if transfer.split_transfer_runs(paths):
-        return transfer.analyse(cfg, paths, timer)
+        return transfer_job.analyse(cfg, paths, timer)
     with timer.stage("discovery"):
         runs = discover(list(cfg.runs), cfg.runs_root)
         pool_runs = discover(list(cfg.state_pool_runs), cfg.runs_root) if cfg.state_pool_runs else []

@@ -189,6 +189,23 @@ def stats_record(cfg, runs, structure, imported, comparison, forward, t: TauTabl
     }
 
 
+def robustness_table(cfg, runs, pool_runs, structure, structure_for, scopes, timer, variants) -> list[dict]:
+    """The run-level comparison again under every state pool, variant and τ ([] where robustness is off)."""
+    if not cfg.robustness:
+        return []
+    with timer.stage("robustness"):
+        return R.robustness_rows(
+            runs,
+            lambda pool: structure if pool == cfg.state_pool else structure_for(pool),
+            pools=[cfg.state_pool] if cfg.states else robustness_pools(runs, pool_runs),
+            variants=variants or [cfg.variant],
+            taus=sorted({round(float(x), 6) for x in [*cfg.robustness_taus, cfg.tau]}),
+            scopes=scopes,
+            min_source_cycle=cfg.min_source_cycle,
+            level=cfg.comparison_level,
+        )
+
+
 def analyse(
     cfg: AnalysisConfig,
     runs: list[RunInfo],
@@ -214,19 +231,7 @@ def analyse(
             level=cfg.comparison_level,
         )
         forward = forward_transfer_of(runs)
-    robust: list[dict] = []
-    if cfg.robustness:
-        with timer.stage("robustness"):
-            robust = R.robustness_rows(
-                runs,
-                lambda pool: structure if pool == cfg.state_pool else structure_for(pool),
-                pools=[cfg.state_pool] if cfg.states else robustness_pools(runs, pool_runs),
-                variants=variants or [cfg.variant],
-                taus=sorted({round(float(x), 6) for x in [*cfg.robustness_taus, cfg.tau]}),
-                scopes=scopes,
-                min_source_cycle=cfg.min_source_cycle,
-                level=cfg.comparison_level,
-            )
+    robust = robustness_table(cfg, runs, pool_runs, structure, structure_for, scopes, timer, variants)
     with timer.stage("figures"):
         figures = render_figures(
             structure,
