@@ -75,7 +75,7 @@ def instrument() -> None:
 
     from selfexp import cores, monitor
     from selfexp.envs.batched import BatchedMujocoEnv
-    from selfexp.training import phase, runner, sac
+    from selfexp.training import callbacks, phase, plateau, runner, sac
 
     patch(phase, "make_train_env", "train_env_build")
     patch(phase, "make_agent", "agent_build")
@@ -87,11 +87,11 @@ def instrument() -> None:
     patch(TensorDictReplayBuffer, "sample", "replay_sample")
     patch(phase.FinishedEpisodes, "add", "host_checks")
     patch(phase.FinishedEpisodes, "drain", "host_checks")
-    patch(phase.PlateauDetector, "add", "host_checks")
-    patch(phase.PlateauDetector, "stats", "host_checks")
+    patch(plateau.PlateauDetector, "add", "host_checks")
+    patch(plateau.PlateauDetector, "stats", "host_checks")
     patch(sac.SACAgent, "raise_if_nonfinite", "host_checks")
     patch(cores.ThreadShare, "poll", "thread_share")
-    patch(phase.PhaseTrainer, "_log_progress", "log_progress")
+    patch(callbacks.ProgressLog, "on_log", "log_progress")
     patch(phase.PhaseTrainer, "train", "phase_attempt")
     patch(runner.CurriculumRunner, "_random_returns", "random_baselines")
     patch(runner.CurriculumRunner, "_reference", "reference_episode")

@@ -18,7 +18,9 @@ from selfexp.io import load_tensors
 from selfexp.subnet.activations import layer_activations, layer_state, load_policy
 from selfexp.subnet.blocks import block_labels, block_sizes
 from selfexp.subnet.selection import LayerPools, layer_pools, reference_states
+from selfexp.training.callbacks import PhaseRun
 from selfexp.training.intervention_hooks import HOOKS, FreezeUnits, InterventionError, lesion, select_units
+from selfexp.training.phase import AttemptSpec
 from tests.conftest import run_app
 
 # a transfer a few collector batches long: 160 random-action warm-up steps, then updates
@@ -109,7 +111,8 @@ def test_frozen_rows_get_zero_gradient_and_never_move_while_the_rest_trains(smok
     hooks = FreezeUnits(selected)
     before = {k: v.clone() for k, v in agent.policy.state_dict().items()}
     critic_before = agent.critic_state()
-    hooks.before_first_update(agent)
+    run = PhaseRun(AttemptSpec(0, 0, "walk", 0, 0), agent, env=None, max_steps=0)
+    hooks.on_start(run)
     for step in range(5):
         agent.update(_batch(spec, seed=step))
         for i, units in selected.items():
@@ -118,7 +121,7 @@ def test_frozen_rows_get_zero_gradient_and_never_move_while_the_rest_trains(smok
                 float(lin.weight.grad[units].abs().max()) == 0.0
                 and float(lin.bias.grad[units].abs().max()) == 0.0
             )
-        hooks.after_optimizer_step(agent)
+        hooks.on_update(run)
     after = agent.policy.state_dict()
     for i, units in selected.items():
         w, b = f"hidden_{i}.linear.weight", f"hidden_{i}.linear.bias"

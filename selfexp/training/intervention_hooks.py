@@ -15,8 +15,7 @@ from selfexp.config import InterventionConfig
 from selfexp.policy import PolicyNet
 from selfexp.seeds import pick_generator
 from selfexp.subnet.selection import LayerPools
-from selfexp.training.phase import PhaseHooks
-from selfexp.training.sac import SACAgent
+from selfexp.training.callbacks import PhaseCallback, PhaseRun
 
 
 class InterventionError(ValueError):
@@ -69,7 +68,7 @@ def select_units(
 
 
 # --------------------------------------------------------------------------------------------- freeze
-class FreezeUnits(PhaseHooks):
+class FreezeUnits(PhaseCallback):
     """The selected units' incoming weight rows and biases get zero gradient and are copied back after every
     optimiser step (fresh Adam without weight decay makes the zero gradients alone exact; the copy is the
     guarantee whatever the optimiser). Outgoing weights, the head and the critic train."""
@@ -78,9 +77,9 @@ class FreezeUnits(PhaseHooks):
         self.selected = selected
         self._frozen: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
 
-    def before_first_update(self, agent: SACAgent) -> None:
+    def on_start(self, run: PhaseRun) -> None:
         self._frozen.clear()
-        layers = agent.policy.hidden_layers()
+        layers = run.agent.policy.hidden_layers()
         for i, units in self.selected.items():
             lin = layers[i].linear
             for param in (lin.weight, lin.bias):
@@ -93,7 +92,7 @@ class FreezeUnits(PhaseHooks):
                 self._frozen.append((param, idx, param.detach()[idx].clone()))
 
     @torch.no_grad()
-    def after_optimizer_step(self, agent: SACAgent) -> None:
+    def on_update(self, run: PhaseRun) -> None:
         for param, idx, values in self._frozen:
             param.index_copy_(0, idx, values)
 
@@ -131,18 +130,18 @@ def lesion(net: PolicyNet, selected: dict[int, np.ndarray], generator: torch.Gen
             redraw(out.weight, (slice(None), units), (out.weight.shape[0], units.numel()))
 
 
-class LesionUnits(PhaseHooks):
+class LesionUnits(PhaseCallback):
     """Lesions the actor once, before the first update (the critic stays as it came)."""
 
     def __init__(self, selected: dict[int, np.ndarray], seed: int):
         self.selected, self.seed = selected, seed
 
-    def before_first_update(self, agent: SACAgent) -> None:
-        lesion(agent.policy, self.selected, torch.Generator().manual_seed(self.seed))
+    def on_start(self, run: PhaseRun) -> None:
+        lesion(run.agent.policy, self.selected, torch.Generator().manual_seed(self.seed))
 
 
-# each family's phase hooks (selfexp.families), from the selected units and the lesion's seed
-HOOKS: dict[str, Callable[[dict[int, np.ndarray], int], PhaseHooks]] = {
+# each family's phase callback (selfexp.families), from the selected units and the lesion's seed
+HOOKS: dict[str, Callable[[dict[int, np.ndarray], int], PhaseCallback]] = {
     "freeze": lambda selected, _seed: FreezeUnits(selected),
     "lesion": LesionUnits,
 }

@@ -1,7 +1,8 @@
 """One phase attempt's training: env, collector, fresh replay buffer, SAC updates, plateau or fixed budget.
 
-Extensions of a phase (freezing, lesioning) are PhaseHooks, called at fixed points of the attempt, so the loop
-here has no branch for any of them.
+Everything beside collect, extend, update and the host checks is a callback (selfexp.training.callbacks): the
+progress log, the success rate, the thread sharing, the plateau stop and verdict, freezing and lesioning, so the
+loop here has no branch for any of them.
 
 The loop reads the device only at its host checks: the finite-loss flag (SACAgent.raise_if_nonfinite), the
 returns of the episodes that ended (FinishedEpisodes, for the plateau detector) and the plateau decision. On a CPU
@@ -11,21 +12,27 @@ interval and the attempt's last batch are, so collection, replay and updates que
 from __future__ import annotations
 
 import math
-import sys
-from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 from torchrl._utils import timeit
-from tqdm import tqdm
 
-from selfexp import cores, dashboard, interrupt, rundir
+from selfexp import interrupt, rundir
 from selfexp.config import TrainConfig
 from selfexp.policy import NetworkSpec
+from selfexp.training.callbacks import (
+    PhaseCallback,
+    PhaseRun,
+    ProgressLog,
+    ShareCores,
+    SuccessRate,
+    threads_text,
+)
 from selfexp.training.env import make_train_env
-from selfexp.training.plateau import PlateauDetector, PlateauStats
+from selfexp.training.plateau import PlateauStats, PlateauStop
 from selfexp.training.sac import NonFiniteLoss, SACAgent, make_agent, make_replay_buffer
 
 # what the replay buffer keeps of each transition
@@ -38,10 +45,6 @@ _RB_KEYS = (
     ("next", "terminated"),
     ("next", "truncated"),
 )
-# TorchRL timeit sections of an attempt, logged as time/<name>_s (totals over the attempt): the collector's batches
-# (policy and env steps), replay (extend, sample), the attempt's first SAC update (the loss's compile, once per
-# process), the other updates, and the host checks
-_TIMERS = ("collect", "replay", "first_update", "update", "checks")
 
 
 def checks_every_batch(device: torch.device) -> bool:
@@ -74,19 +77,6 @@ class FinishedEpisodes:
         successes = torch.cat(self._successes)[done].tolist() if self._successes else []
         self._done, self._returns, self._successes = [], [], []
         return returns, successes
-
-
-class PhaseHooks:
-    """Extension points of one phase attempt; the base class does nothing at each."""
-
-    def before_first_update(self, agent: SACAgent) -> None:
-        """After the incoming weights are loaded, before the first collection and update."""
-
-    def after_optimizer_step(self, agent: SACAgent) -> None:
-        """After every SAC update's optimiser steps (and its Polyak step)."""
-
-
-NO_HOOKS = PhaseHooks()
 
 
 @dataclass
@@ -138,8 +128,36 @@ class PhaseTrainer:
         self.logger = None
         self._physics_threads_said: int | None = None
 
-    def train(self, a: AttemptSpec, hooks: PhaseHooks = NO_HOOKS) -> AttemptResult:
-        from torchrl.collectors import Collector
+    def train(self, a: AttemptSpec, callbacks: Sequence[PhaseCallback] = ()) -> AttemptResult:
+        """Train one attempt, with the attempt's own `callbacks` (a freeze, a lesion) after the trainer's: the
+        progress log, the success rate, the plateau stop (and verdict) and the thread sharing."""
+        c = self.cfg
+        plateau = PlateauStop(c.plateau, a.behavior, a.budget)
+        success = SuccessRate(c.plateau.window_episodes, self.logger)
+        progress = ProgressLog(plateau.detector, self.logger)
+        share = ShareCores(c.profile, c.network.width, self.echo)
+        run, tenv = self._start(a, plateau.max_steps)
+        reason, diverged = self._run(run, tenv, [progress, success, plateau, share, *callbacks])
+        status, reason = (rundir.FAILED, reason) if diverged else plateau.verdict(reason, success.rate)
+        final = plateau.final_return()
+        return AttemptResult(
+            status=status,
+            reason=reason,
+            env_steps=run.steps,
+            updates=run.updates,
+            final_return=float(final) if math.isfinite(final) else float("nan"),
+            stats=plateau.detector.stats(),
+            wall_time_s=run.clock.elapsed(),
+            actor=run.agent.actor_state(),
+            critic=run.agent.critic_state(),
+            episodes=plateau.detector.episodes,
+            history=plateau.history,
+            success_rate=success.rate,
+            success_history=success.history,
+        )
+
+    def _start(self, a: AttemptSpec, max_steps: int) -> tuple[PhaseRun, Any]:
+        """Seed torch and numpy, build the env and the agent and load the incoming weights."""
         from torchrl.envs import RewardSum, TransformedEnv
 
         c, p = self.cfg, self.cfg.profile
@@ -156,194 +174,92 @@ class PhaseTrainer:
             agent.load_actor_state(a.actor_in)
         if a.critic_in is not None:
             agent.load_critic_state(a.critic_in)
-        hooks.before_first_update(agent)
-        rb = make_replay_buffer(p.buffer_size, p.batch_size, self.device)
-        frames = p.num_envs * p.steps_per_batch
-        warmup = -(-p.warmup_steps // frames) * frames  # whole collector batches
-        collector = Collector(
-            tenv,
-            agent.actor,
-            frames_per_batch=frames,
-            total_frames=-1,
-            init_random_frames=warmup,
-            device=self.device,
-            auto_register_policy_transforms=False,
-        )
-        collector.set_seed(a.seed)
-        detector = PlateauDetector(
-            c.plateau.window_episodes,
-            c.plateau.min_return_for(a.behavior),
-            c.plateau.rel_change,
-            c.plateau.std_coeff,
-        )
-        max_steps = a.budget if a.budget is not None else c.plateau.max_steps
+        return PhaseRun(a, agent, env, max_steps), tenv
+
+    def _run(self, run: PhaseRun, tenv, callbacks: list[PhaseCallback]) -> tuple[str, bool]:
+        """The callbacks' start, the loop and every callback's end: (why the attempt ended, whether its loss
+        diverged)."""
+        from torchrl.collectors import Collector
+
+        p = self.cfg.profile
+        collector = None
+        try:
+            for cb in callbacks:
+                cb.on_start(run)
+            rb = make_replay_buffer(p.buffer_size, p.batch_size, self.device)
+            frames = p.num_envs * p.steps_per_batch
+            warmup = -(-p.warmup_steps // frames) * frames  # whole collector batches
+            collector = Collector(
+                tenv,
+                run.agent.actor,
+                frames_per_batch=frames,
+                total_frames=-1,
+                init_random_frames=warmup,
+                device=self.device,
+                auto_register_policy_transforms=False,
+            )
+            collector.set_seed(run.spec.seed)
+            return self._loop(run, collector, rb, warmup, callbacks), False
+        except NonFiniteLoss as exc:
+            return f"nan_loss: {exc}", True
+        finally:
+            for cb in callbacks:
+                cb.on_end(run)
+            if collector is not None:
+                collector.shutdown()
+            tenv.close(raise_if_closed=False)
+
+    def _loop(self, run: PhaseRun, collector, rb, warmup: int, callbacks: list[PhaseCallback]) -> str:
+        """Collect, extend, update, and at each host check ask the callbacks whether to stop: the first reason.
+
+        Its timeit sections are selfexp.training.callbacks.TIMERS (the progress log's time/ scalars)."""
+        p = self.cfg.profile
         check_every_batch = checks_every_batch(self.device)
         episodes = FinishedEpisodes()
-        steps = updates = 0
         update_credit = 0.0
-        status, reason = None, "max_steps" if a.budget is None else "budget"
-        stats = detector.stats()
-        history: list[tuple[int, float]] = []
-        success_history: list[tuple[int, float]] = []
-        timeit.erase()
-        clock = timeit("attempt").start()
         last_log = 0
-        checked_episodes = -1
-        # the last window's episodes: whether each had a task success (robots that report one)
-        successes: deque[bool] = deque(maxlen=c.plateau.window_episodes)
-        losses: dict[str, torch.Tensor] = {}
-        bar = tqdm(
-            total=max_steps,
-            desc=f"p{a.index:03d} c{a.cycle} {a.behavior} a{a.attempt}",
-            unit="step",
-            unit_scale=True,
-            dynamic_ncols=True,
-            mininterval=1.0,
-            file=sys.stderr,
-        )
-        share = cores.ThreadShare(
-            torch.get_num_threads(),
-            cores.most_learner_threads(cores.useful_learner_threads(p.batch_size, c.network.width)),
-            adaptive=cores.fixed_threads(p.threads) is None,
-        )
-        try:
-            batches = iter(collector)
-            while True:
-                with timeit("collect"):
-                    data = next(batches)
-                n = data.numel()
-                steps += n
-                with timeit("replay"):
-                    episodes.add(data)
-                    rb.extend(data.select(*_RB_KEYS).reshape(-1))
-                if steps >= warmup and len(rb) >= p.batch_size:
-                    update_credit += p.updates_per_step * p.steps_per_batch
-                    while update_credit >= 1.0:
-                        with timeit("replay"):
-                            batch = rb.sample()
-                        with timeit("update" if updates else "first_update"):
-                            losses = agent.update(batch)
-                            hooks.after_optimizer_step(agent)
-                        updates += 1
-                        update_credit -= 1.0
-                collector.update_policy_weights_()
-                bar.update(n)
-                interrupt.check()  # a Ctrl-C stops here, between batches (see selfexp.interrupt)
-                if (k := share.poll()) is not None:
-                    self._share_cores(k, share.others, env)
-                log_due = steps - last_log >= p.log_every
-                if not (check_every_batch or log_due or steps >= max_steps):
-                    continue  # no host check: the next batch queues behind this one's updates
-                with timeit("checks"):
-                    returns, ended_successes = episodes.drain()
-                    detector.add(returns)
-                    successes.extend(ended_successes)
-                    agent.raise_if_nonfinite()
-                if log_due:
-                    last_log = steps
-                    stats = detector.stats()
-                    history.append((steps, detector.recent_mean()))
-                    self._log_progress(
-                        data, losses, stats, detector, steps, updates, clock, a.base_step + steps, bar
-                    )
-                    if successes:
-                        success_history.append((steps, float(np.mean(successes))))
-                        rate = {"train/success_rate": success_history[-1][1]}
-                        dashboard.log_metrics(self.logger, rate, a.base_step + steps)
-                if (
-                    a.budget is None
-                    and steps >= c.plateau.min_steps
-                    and detector.episodes != checked_episodes
-                ):
-                    checked_episodes = detector.episodes  # the windows only change when episodes end
-                    stats = detector.stats()
-                    if stats.plateaued:
-                        reason = "plateau"
-                        break
-                if steps >= max_steps:
-                    break
-        except NonFiniteLoss as exc:
-            status, reason = rundir.FAILED, f"nan_loss: {exc}"
-        finally:
-            bar.close()
-            collector.shutdown()
-            tenv.close(raise_if_closed=False)
-        stats = detector.stats()
-        final = stats.mu_recent if stats.full else detector.recent_mean()
-        success_rate = float(np.mean(successes)) if successes else None
-        if status is None and a.budget is not None:
-            status = rundir.SUCCESS  # a fixed budget is the whole measurement, whatever the return reached
-        if status is None and c.plateau.pass_metric == "success":
-            if success_rate is not None and success_rate >= c.plateau.pass_success:
-                status = rundir.SUCCESS
-            else:
-                status = rundir.FAILED
-                rate, need = success_rate or 0.0, c.plateau.pass_success
-                reason = f"{reason}; success rate {rate:.2f} below the pass threshold {need:g}"
-        if status is None:
-            threshold = c.plateau.pass_return_for(a.behavior)
-            if math.isfinite(final) and final >= threshold:
-                status = rundir.SUCCESS
-            else:
-                status = rundir.FAILED
-                reason = f"{reason}; final return {final:.1f} below the pass threshold {threshold:g}"
-        return AttemptResult(
-            status=status,
-            reason=reason,
-            env_steps=steps,
-            updates=updates,
-            final_return=float(final) if math.isfinite(final) else float("nan"),
-            stats=stats,
-            wall_time_s=clock.elapsed(),
-            actor=agent.actor_state(),
-            critic=agent.critic_state(),
-            episodes=detector.episodes,
-            history=history,
-            success_rate=success_rate,
-            success_history=success_history,
-        )
+        timeit.erase()
+        run.clock = timeit("attempt").start()
+        batches = iter(collector)
+        while True:
+            with timeit("collect"):
+                run.batch = next(batches)
+            run.steps += run.batch.numel()
+            with timeit("replay"):
+                episodes.add(run.batch)
+                rb.extend(run.batch.select(*_RB_KEYS).reshape(-1))
+            if run.steps >= warmup and len(rb) >= p.batch_size:
+                update_credit += p.updates_per_step * p.steps_per_batch
+                while update_credit >= 1.0:
+                    self._update(run, rb, callbacks)
+                    update_credit -= 1.0
+            collector.update_policy_weights_()
+            for cb in callbacks:
+                cb.on_batch(run)
+            interrupt.check()  # a Ctrl-C stops here, between batches (see selfexp.interrupt)
+            log_due = run.steps - last_log >= p.log_every
+            if not (check_every_batch or log_due or run.steps >= run.max_steps):
+                continue  # no host check: the next batch queues behind this one's updates
+            with timeit("checks"):
+                run.returns, run.successes = episodes.drain()
+                for cb in callbacks:
+                    cb.on_check(run)
+                run.agent.raise_if_nonfinite()
+            if log_due:
+                last_log = run.steps
+                for cb in callbacks:
+                    cb.on_log(run)
+            for cb in callbacks:
+                if (reason := cb.stop(run)) is not None:
+                    return reason
 
-    def _share_cores(self, k: int, others: float | None, env) -> None:
-        """Take `k` threads for the rest of the phase (learner and physics): other processes' use changed."""
-        torch.set_num_threads(k)
-        env.limit_physics_threads(k)
-        # the line lands above the progress bar, and in train.log
-        with tqdm.external_write_mode(file=sys.stderr):
-            self.echo(
-                f"selfexp: other processes keep {others or 0:.1f} cores busy: {threads_text(k)} from now on"
-            )
-
-    def _log_progress(self, data, losses, stats, detector, steps, updates, clock, global_step, bar) -> None:
-        elapsed = clock.elapsed()
-        totals = timeit.todict(percall=False)
-        metrics: dict[str, Any] = {
-            "train/episode_return": detector.recent_mean(),
-            "train/episodes": detector.episodes,
-            "train/reward": float(data["next", "reward"].mean()),
-            "train/phase_env_steps": steps,
-            "train/updates": updates,
-            **{f"time/{k}_s": totals.get(k, 0.0) for k in _TIMERS},
-            "time/elapsed_s": elapsed,
-            "time/env_steps_per_s": steps / max(elapsed, 1e-9),
-        }
-        terms = data["next", "reward_terms"]
-        for k in terms.keys():
-            metrics[f"reward_terms/{k}"] = float(terms[k].mean())
-        for k, v in losses.items():
-            metrics[f"train/{k}"] = float(v)
-        for k in ("mu_prev", "mu_recent", "sigma", "rel_change"):
-            metrics[f"plateau/{k}"] = getattr(stats, k)
-        metrics["plateau/plateaued"] = float(stats.plateaued)
-        bar.set_postfix(ret=f"{detector.recent_mean():.1f}", upd=updates, refresh=False)
-        dashboard.log_metrics(self.logger, {k: v for k, v in metrics.items() if finite(v)}, global_step)
-
-
-def threads_text(k: int) -> str:
-    return f"{k} thread{'s' if k != 1 else ''}"
-
-
-def finite(v) -> bool:
-    try:
-        return math.isfinite(float(v))
-    except (TypeError, ValueError):
-        return False
+    @staticmethod
+    def _update(run: PhaseRun, rb, callbacks: list[PhaseCallback]) -> None:
+        """One SAC update on a replay sample, and the callbacks after its optimiser steps."""
+        with timeit("replay"):
+            batch = rb.sample()
+        with timeit("update" if run.updates else "first_update"):
+            run.losses = run.agent.update(batch)
+            for cb in callbacks:
+                cb.on_update(run)
+        run.updates += 1

@@ -23,16 +23,10 @@ from selfexp.monitor import SelfMonitor
 from selfexp.policy import PolicyNet
 from selfexp.runlock import RunLock
 from selfexp.seeds import baseline_seed, phase_seed
+from selfexp.training.callbacks import PhaseCallback, threads_text
 from selfexp.training.compile import resolve_backend
 from selfexp.training.env import make_train_env
-from selfexp.training.phase import (
-    NO_HOOKS,
-    AttemptResult,
-    AttemptSpec,
-    PhaseHooks,
-    PhaseTrainer,
-    threads_text,
-)
+from selfexp.training.phase import AttemptResult, AttemptSpec, PhaseTrainer
 from selfexp.training.sac import network_spec, replay_buffer_bytes
 
 __all__ = ["AttemptResult", "CurriculumRunner", "RunConfigMismatch", "config_changes"]
@@ -422,8 +416,9 @@ class CurriculumRunner:
         """The (actor, critic) weights the phase starts from: the run's incoming checkpoint."""
         return self._incoming_weights(manifest)
 
-    def phase_hooks(self, phase: PlannedPhase) -> PhaseHooks:
-        return NO_HOOKS
+    def phase_hooks(self, phase: PlannedPhase) -> tuple[PhaseCallback, ...]:
+        """The phase's own callbacks (a freeze, a lesion), after the trainer's."""
+        return ()
 
     def phase_budget(self, phase: PlannedPhase) -> int | None:
         """A fixed env-step budget, or None for plateau switching."""
@@ -585,7 +580,7 @@ class CurriculumRunner:
         actor_in: dict | None,
         critic_in: dict | None,
         manifest: dict,
-        hooks: PhaseHooks = NO_HOOKS,
+        hooks: tuple[PhaseCallback, ...] = (),
         budget: int | None = None,
     ) -> AttemptResult:
         self.trainer.logger = self.logger

@@ -19,13 +19,13 @@ from selfexp.seeds import lesion_seed, transfer_seed
 from selfexp.subnet.errors import AnalysisError
 from selfexp.subnet.selection import layer_pools, reference_states
 from selfexp.subnet.settings import resolve_layers
+from selfexp.training.callbacks import PhaseCallback
 from selfexp.training.intervention_hooks import (
     HOOKS,
     InterventionError,
     Selection,
     select_units,
 )
-from selfexp.training.phase import NO_HOOKS, PhaseHooks
 from selfexp.training.runner import CurriculumRunner, PlannedPhase
 
 INTERVENTION_FILE = "intervention.json"
@@ -175,13 +175,13 @@ class TransferRunner(CurriculumRunner):
             critic = load_tensors(path / rundir.CRITIC_FILE)
         return actor, critic
 
-    def phase_hooks(self, phase: PlannedPhase) -> PhaseHooks:
+    def phase_hooks(self, phase: PlannedPhase) -> tuple[PhaseCallback, ...]:
         t = self.transfers[phase.index]
         kind = self.cfg.intervention.kind
         if kind == "none":
-            return NO_HOOKS
+            return ()
         selected = self.selections[t.source.name].selected
-        return HOOKS[kind](selected, lesion_seed(self.cfg.intervention.pick_seed, t.source.index))
+        return (HOOKS[kind](selected, lesion_seed(self.cfg.intervention.pick_seed, t.source.index)),)
 
     def phase_budget(self, phase: PlannedPhase) -> int:
         return self.cfg.profile.transfer_steps
