@@ -207,6 +207,7 @@ def selfexp_loop(steps: int, warmup: int, overrides: list[str], app_threads: boo
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
+    from selfexp.training.phase import PlannedPhase
     from selfexp.training.runner import CurriculumRunner
 
     register_configs()
@@ -224,7 +225,7 @@ def selfexp_loop(steps: int, warmup: int, overrides: list[str], app_threads: boo
     threads_at_start = torch.get_num_threads()
     manifest = {"total_env_steps": 0}
     t0 = time.perf_counter()
-    res = runner._train_attempt(0, 0, "walk", 0, 0, None, None, manifest)
+    res = runner._train_attempt(PlannedPhase(0, 0, 0, "walk", seeds=(0,)), 0, manifest["total_env_steps"])
     wall = time.perf_counter() - t0
     p = tc.profile
     return {

@@ -20,7 +20,7 @@ from selfexp.subnet.blocks import block_labels, block_sizes
 from selfexp.subnet.selection import LayerPools, layer_pools, reference_states
 from selfexp.training.callbacks import PhaseRun
 from selfexp.training.intervention_hooks import HOOKS, FreezeUnits, InterventionError, lesion, select_units
-from selfexp.training.phase import AttemptSpec
+from selfexp.training.phase import PlannedPhase
 from tests.conftest import run_app
 
 # a transfer a few collector batches long: 160 random-action warm-up steps, then updates
@@ -111,7 +111,9 @@ def test_frozen_rows_get_zero_gradient_and_never_move_while_the_rest_trains(smok
     hooks = FreezeUnits(selected)
     before = {k: v.clone() for k, v in agent.policy.state_dict().items()}
     critic_before = agent.critic_state()
-    run = PhaseRun(AttemptSpec(0, 0, "walk", 0, 0), agent, env=None, max_steps=0)
+    run = PhaseRun(
+        PlannedPhase(0, 0, 0, "walk", seeds=(0,)), attempt=0, base_step=0, max_steps=0, agent=agent
+    )
     hooks.on_start(run)
     for step in range(5):
         agent.update(_batch(spec, seed=step))

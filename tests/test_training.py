@@ -564,13 +564,14 @@ def _smoke_attempt(tmp_path, behavior: str, *overrides: str, budget: int | None 
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
+    from selfexp.training.phase import PlannedPhase
     from selfexp.training.runner import CurriculumRunner
 
     register_configs()
     with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("train", overrides=["profile=smoke", "logger=none", *overrides]))
     runner = CurriculumRunner(cfg, tmp_path / "run", echo=lambda *a: None)
-    return runner._train_attempt(0, 0, behavior, 0, 0, None, None, {"total_env_steps": 0}, budget=budget)
+    return runner._train_attempt(PlannedPhase(0, 0, 0, behavior, seeds=(0,), budget=budget), attempt=0)
 
 
 def test_host_checks_at_log_intervals_see_the_same_episodes_and_stop_at_an_interval(tmp_path, monkeypatch):
@@ -799,6 +800,7 @@ def test_a_running_phase_follows_the_cores_other_jobs_leave_free(tmp_path, monke
 
     from selfexp import cores
     from selfexp.config import register_configs
+    from selfexp.training.phase import PlannedPhase
     from selfexp.training.runner import CurriculumRunner
 
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
@@ -827,7 +829,7 @@ def test_a_running_phase_follows_the_cores_other_jobs_leave_free(tmp_path, monke
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(2)
-        res = runner._train_attempt(0, 0, "walk", 0, 0, None, None, {"total_env_steps": 0})
+        res = runner._train_attempt(PlannedPhase(0, 0, 0, "walk", seeds=(0,)), attempt=0)
         after = torch.get_num_threads()
     finally:
         torch.set_num_threads(before)

@@ -23,7 +23,7 @@ from selfexp import cores, dashboard
 
 if TYPE_CHECKING:
     from selfexp.config import ProfileConfig
-    from selfexp.training.phase import AttemptSpec
+    from selfexp.training.phase import PlannedPhase
     from selfexp.training.plateau import PlateauDetector
     from selfexp.training.sac import SACAgent
 
@@ -37,10 +37,12 @@ TIMERS = ("collect", "replay", "first_update", "update", "checks")
 class PhaseRun:
     """What the loop shares with its callbacks: the attempt, its agent and env, and how far it got."""
 
-    spec: AttemptSpec
-    agent: SACAgent
-    env: Any  # the training env (its physics threads)
+    phase: PlannedPhase
+    attempt: int
+    base_step: int  # the run's env steps before this attempt
     max_steps: int  # the attempt's most env steps: its fixed budget or plateau.max_steps
+    agent: SACAgent | None = None
+    env: Any = None  # the training env (its physics threads)
     steps: int = 0
     updates: int = 0
     batch: Any = None  # the last collector batch
@@ -51,9 +53,14 @@ class PhaseRun:
     clock: Any = None  # the attempt's timeit clock
 
     @property
+    def seed(self) -> int:
+        """The attempt's seed."""
+        return self.phase.seeds[self.attempt]
+
+    @property
     def global_step(self) -> int:
         """The run's env steps so far (the dashboard's x axis)."""
-        return self.spec.base_step + self.steps
+        return self.base_step + self.steps
 
 
 class PhaseCallback:
@@ -92,10 +99,10 @@ class ProgressLog(PhaseCallback):
         self.bar: tqdm | None = None
 
     def on_start(self, run: PhaseRun) -> None:
-        a = run.spec
+        a = run.phase
         self.bar = tqdm(
             total=run.max_steps,
-            desc=f"p{a.index:03d} c{a.cycle} {a.behavior} a{a.attempt}",
+            desc=f"p{a.index:03d} c{a.cycle} {a.behavior} a{run.attempt}",
             unit="step",
             unit_scale=True,
             dynamic_ncols=True,

@@ -12,7 +12,6 @@ interval and the attempt's last batch are, so collection, replay and updates que
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -79,21 +78,25 @@ class FinishedEpisodes:
         return returns, successes
 
 
-@dataclass
-class AttemptSpec:
-    """What one phase attempt trains: where it sits in the run, its seed and its incoming weights."""
+@dataclass(frozen=True)
+class PlannedPhase:
+    """One phase of a run's plan (selfexp.training.runner plans a curriculum's, transfer_runner a transfer run's):
+    where it sits, its attempts' seeds, the weights they start from, what they run with, what ends them and what
+    they record beside the common keys."""
 
     index: int
     cycle: int
+    position: int  # its behaviour's place in the cycle (or a transfer target's among the source's behaviours)
     behavior: str
-    attempt: int
-    seed: int
-    actor_in: dict | None = None
+    # attempt k's seed (its env, collector, torch and reference episode); the phase takes at most len(seeds) attempts
+    seeds: tuple[int, ...]
+    actor_in: dict | None = None  # the weights every attempt starts from (None: fresh)
     critic_in: dict | None = None
-    # env steps of the run before this attempt (the dashboard's x axis)
-    base_step: int = 0
+    callbacks: tuple[PhaseCallback, ...] = ()  # the phase's own (a freeze, a lesion), after the trainer's
     # a fixed budget of env steps (transfers): no plateau switching, passes unless the loss diverges
     budget: int | None = None
+    meta: dict = field(default_factory=dict)  # extra meta.json keys of each attempt's checkpoint
+    files: dict = field(default_factory=dict)  # extra JSON files of each attempt's checkpoint, by name
 
 
 @dataclass
@@ -128,16 +131,17 @@ class PhaseTrainer:
         self.logger = None
         self._physics_threads_said: int | None = None
 
-    def train(self, a: AttemptSpec, callbacks: Sequence[PhaseCallback] = ()) -> AttemptResult:
-        """Train one attempt, with the attempt's own `callbacks` (a freeze, a lesion) after the trainer's: the
-        progress log, the success rate, the plateau stop (and verdict) and the thread sharing."""
+    def train(self, phase: PlannedPhase, attempt: int, base_step: int = 0) -> AttemptResult:
+        """Train the phase's `attempt`-th attempt (`base_step`: the run's env steps before it), with the phase's
+        callbacks after the trainer's: the progress log, the success rate, the plateau stop (and verdict) and the
+        thread sharing."""
         c = self.cfg
-        plateau = PlateauStop(c.plateau, a.behavior, a.budget)
+        plateau = PlateauStop(c.plateau, phase.behavior, phase.budget)
         success = SuccessRate(c.plateau.window_episodes, self.logger)
         progress = ProgressLog(plateau.detector, self.logger)
         share = ShareCores(c.profile, c.network.width, self.echo)
-        run, tenv = self._start(a, plateau.max_steps)
-        reason, diverged = self._run(run, tenv, [progress, success, plateau, share, *callbacks])
+        run, tenv = self._start(PhaseRun(phase, attempt, base_step, max_steps=plateau.max_steps))
+        reason, diverged = self._run(run, tenv, [progress, success, plateau, share, *phase.callbacks])
         status, reason = (rundir.FAILED, reason) if diverged else plateau.verdict(reason, success.rate)
         final = plateau.final_return()
         return AttemptResult(
@@ -156,14 +160,14 @@ class PhaseTrainer:
             success_history=success.history,
         )
 
-    def _start(self, a: AttemptSpec, max_steps: int) -> tuple[PhaseRun, Any]:
-        """Seed torch and numpy, build the env and the agent and load the incoming weights."""
+    def _start(self, run: PhaseRun) -> tuple[PhaseRun, Any]:
+        """Seed torch and numpy, build the env and the agent and load the incoming weights into `run`."""
         from torchrl.envs import RewardSum, TransformedEnv
 
-        c, p = self.cfg, self.cfg.profile
-        torch.manual_seed(a.seed)
-        np.random.seed(a.seed % 2**32)
-        env = make_train_env(c, a.behavior, num_envs=p.num_envs, seed=a.seed, keep_awake=p.keep_cores_awake)
+        c, p, a, seed = self.cfg, self.cfg.profile, run.phase, run.seed
+        torch.manual_seed(seed)
+        np.random.seed(seed % 2**32)
+        env = make_train_env(c, a.behavior, num_envs=p.num_envs, seed=seed, keep_awake=p.keep_cores_awake)
         if env.physics_threads != self._physics_threads_said:
             k = self._physics_threads_said = env.physics_threads
             awake = ", cores kept awake" if p.keep_cores_awake else ""
@@ -174,7 +178,8 @@ class PhaseTrainer:
             agent.load_actor_state(a.actor_in)
         if a.critic_in is not None:
             agent.load_critic_state(a.critic_in)
-        return PhaseRun(a, agent, env, max_steps), tenv
+        run.agent, run.env = agent, env
+        return run, tenv
 
     def _run(self, run: PhaseRun, tenv, callbacks: list[PhaseCallback]) -> tuple[str, bool]:
         """The callbacks' start, the loop and every callback's end: (why the attempt ended, whether its loss
@@ -198,7 +203,7 @@ class PhaseTrainer:
                 device=self.device,
                 auto_register_policy_transforms=False,
             )
-            collector.set_seed(run.spec.seed)
+            collector.set_seed(run.seed)
             return self._loop(run, collector, rb, warmup, callbacks), False
         except NonFiniteLoss as exc:
             return f"nan_loss: {exc}", True

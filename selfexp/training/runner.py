@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,13 +22,13 @@ from selfexp.monitor import SelfMonitor
 from selfexp.policy import PolicyNet
 from selfexp.runlock import RunLock
 from selfexp.seeds import baseline_seed, phase_seed
-from selfexp.training.callbacks import PhaseCallback, threads_text
+from selfexp.training.callbacks import threads_text
 from selfexp.training.compile import resolve_backend
 from selfexp.training.env import make_train_env
-from selfexp.training.phase import AttemptResult, AttemptSpec, PhaseTrainer
+from selfexp.training.phase import AttemptResult, PhaseTrainer, PlannedPhase
 from selfexp.training.sac import network_spec, replay_buffer_bytes
 
-__all__ = ["AttemptResult", "CurriculumRunner", "RunConfigMismatch", "config_changes"]
+__all__ = ["AttemptResult", "CurriculumRunner", "PlannedPhase", "RunConfigMismatch", "config_changes"]
 
 
 class RunConfigMismatch(ValueError):
@@ -96,16 +95,6 @@ def config_changes(saved: dict, now: dict, accepted: list[dict] = ()) -> tuple[d
             continue  # equal, a key the run predates left at what it did, or a key this selfexp no longer has
         (ok if _resumable(key) else refused)[key] = [old, new]
     return refused, ok
-
-
-@dataclass(frozen=True)
-class PlannedPhase:
-    """Where one phase sits in the run: its cycle, its position in the cycle and its behaviour."""
-
-    index: int
-    cycle: int
-    position: int
-    behavior: str
 
 
 class CurriculumRunner:
@@ -398,35 +387,18 @@ class CurriculumRunner:
         return actor, critic
 
     # --------------------------------------------------------------------------------- what each phase is
-    # (a subclass, e.g. selfexp.training.transfer_runner.TransferRunner, plans other phases through these)
-    def plan(self, index: int) -> PlannedPhase:
-        """The cycle, position and behaviour of the run's `index`-th phase."""
-        behaviors = self.cfg.curriculum.behaviors
+    # (a subclass, e.g. selfexp.training.transfer_runner.TransferRunner, plans other phases)
+    def plan(self, index: int, manifest: dict) -> PlannedPhase:
+        """The run's `index`-th phase: its behaviour's cycle and place, plateau switching with up to
+        plateau.max_retries retries, from the run's incoming checkpoint."""
+        c, behaviors = self.cfg, self.cfg.curriculum.behaviors
         cycle, position = divmod(index, len(behaviors))
-        return PlannedPhase(index, cycle, position, behaviors[position])
-
-    @property
-    def max_retries(self) -> int:
-        return self.cfg.plateau.max_retries
-
-    def attempt_seed(self, phase: PlannedPhase, attempt: int) -> int:
-        return phase_seed(self.cfg.seed, phase.cycle, phase.position, attempt, self.cfg.seeding)
-
-    def phase_inputs(self, manifest: dict, phase: PlannedPhase) -> tuple[dict | None, dict | None]:
-        """The (actor, critic) weights the phase starts from: the run's incoming checkpoint."""
-        return self._incoming_weights(manifest)
-
-    def phase_hooks(self, phase: PlannedPhase) -> tuple[PhaseCallback, ...]:
-        """The phase's own callbacks (a freeze, a lesion), after the trainer's."""
-        return ()
-
-    def phase_budget(self, phase: PlannedPhase) -> int | None:
-        """A fixed env-step budget, or None for plateau switching."""
-        return None
-
-    def phase_record(self, phase: PlannedPhase) -> tuple[dict, dict]:
-        """(extra meta.json keys, extra JSON files by name) written into each attempt's folder."""
-        return {}, {}
+        seeds = tuple(
+            phase_seed(c.seed, cycle, position, attempt, c.seeding)
+            for attempt in range(c.plateau.max_retries + 1)
+        )
+        actor_in, critic_in = self._incoming_weights(manifest)
+        return PlannedPhase(index, cycle, position, behaviors[position], seeds, actor_in, critic_in)
 
     def accept(self, manifest: dict, checkpoint: str) -> None:
         """A kept attempt becomes the next phase's incoming weights."""
@@ -434,94 +406,105 @@ class CurriculumRunner:
 
     # --------------------------------------------------------------------------------- one phase
     def _run_phase(self, manifest: dict) -> None:
-        c = self.cfg
         index = manifest["next_phase"]
-        phase = self.plan(index)
-        cycle, behavior = phase.cycle, phase.behavior
+        phase = self.plan(index, manifest)
         pending = manifest.get("pending")
         if not pending or pending["index"] != index:
-            pending = {"index": index, "cycle": cycle, "behavior": behavior, "attempts": []}
-        actor_in, critic_in = self.phase_inputs(manifest, phase)
-        hooks, budget = self.phase_hooks(phase), self.phase_budget(phase)
-        extra_meta, extra_files = self.phase_record(phase)
+            pending = {"index": index, "cycle": phase.cycle, "behavior": phase.behavior, "attempts": []}
         attempt = len(pending["attempts"])
-        while attempt <= self.max_retries:
-            seed = self.attempt_seed(phase, attempt)
-            rel = f"{rundir.PHASES_DIR}/{rundir.attempt_dirname(index, cycle, behavior, attempt)}"
-            result = self._train_attempt(
-                index, cycle, behavior, attempt, seed, actor_in, critic_in, manifest, hooks, budget
+        while attempt < len(phase.seeds):
+            result = self._train_attempt(phase, attempt, manifest["total_env_steps"])
+            self._keep_attempt(manifest, pending, phase, attempt, result)
+            if result.status == rundir.SUCCESS:
+                break
+            then = "retrying with a new seed" if attempt + 1 < len(phase.seeds) else "no retries left"
+            self.echo(
+                f"selfexp: phase {index} (cycle {phase.cycle}, {phase.behavior}) attempt {attempt} failed: "
+                f"{result.reason}, return {result.final_return:.1f}; {then}"
             )
-            clock = time.perf_counter()
-            reference = self._reference(behavior, result.actor, seed)
-            seconds = {"time/reference_s": time.perf_counter() - clock}
-            meta = {
-                "phase": index,
-                "cycle": cycle,
-                "behavior": behavior,
+            attempt += 1
+        self._end_phase(manifest, pending, phase)
+
+    def _keep_attempt(
+        self, manifest: dict, pending: dict, phase: PlannedPhase, attempt: int, result: AttemptResult
+    ) -> None:
+        """The attempt's checkpoint (weights, reference episode, meta.json) and its record in the manifest."""
+        behavior, seed = phase.behavior, phase.seeds[attempt]
+        rel = f"{rundir.PHASES_DIR}/{rundir.attempt_dirname(phase.index, phase.cycle, behavior, attempt)}"
+        clock = time.perf_counter()
+        reference = self._reference(behavior, result.actor, seed)
+        seconds = {"time/reference_s": time.perf_counter() - clock}
+        meta = self._attempt_meta(manifest, phase, attempt, result, reference)
+        clock = time.perf_counter()
+        rundir.write_checkpoint(
+            self.run_dir,
+            rel,
+            actor=result.actor,
+            critic=result.critic,
+            meta=meta,
+            reference=reference,
+            files=phase.files,
+        )
+        seconds["time/checkpoint_s"] = time.perf_counter() - clock
+        pending["attempts"].append(
+            {
                 "attempt": attempt,
                 "seed": seed,
                 "status": result.status,
                 "reason": result.reason,
+                "checkpoint": rel,
                 "env_steps": result.env_steps,
-                "updates": result.updates,
-                "episodes": result.episodes,
                 "final_return": result.final_return,
-                "return_windows": result.stats.to_dict(),
-                "min_return": c.plateau.min_return_for(behavior),
-                "pass_return": c.plateau.pass_return_for(behavior),
-                "pass_metric": c.plateau.pass_metric,
-                "success_rate": result.success_rate,
-                "reference_return": float(reference["rewards"].sum()),
-                "random_return": manifest["random_returns"].get(behavior),
-                "incoming": manifest["incoming"],
-                "wall_time_s": result.wall_time_s,
-                # (phase env steps, mean return of the recent window) at every log interval
-                "return_history": [[s, r] for s, r in result.history if math.isfinite(r)],
-                # (phase env steps, share of the recent window's episodes with a success): Continual World's
-                # forward transfer reads it (selfexp.continual_world); empty for robots without success
-                "success_history": [[s, r] for s, r in result.success_history],
-                "created": rundir.now_iso(),
-                **extra_meta,
             }
-            clock = time.perf_counter()
-            rundir.write_checkpoint(
-                self.run_dir,
-                rel,
-                actor=result.actor,
-                critic=result.critic,
-                meta=meta,
-                reference=reference,
-                files=extra_files,
-            )
-            seconds["time/checkpoint_s"] = time.perf_counter() - clock
-            pending["attempts"].append(
-                {
-                    "attempt": attempt,
-                    "seed": seed,
-                    "status": result.status,
-                    "reason": result.reason,
-                    "checkpoint": rel,
-                    "env_steps": result.env_steps,
-                    "final_return": result.final_return,
-                }
-            )
-            manifest["total_env_steps"] += result.env_steps
-            manifest["pending"] = pending
-            rundir.write_manifest(self.run_dir, manifest)
-            self._log({"phase/attempt_success": float(result.status == rundir.SUCCESS), **seconds}, manifest)
-            if result.status == rundir.SUCCESS:
-                break
-            then = "retrying with a new seed" if attempt < self.max_retries else "no retries left"
-            self.echo(
-                f"selfexp: phase {index} (cycle {cycle}, {behavior}) attempt {attempt} failed: {result.reason}, "
-                f"return {result.final_return:.1f}; {then}"
-            )
-            attempt += 1
+        )
+        manifest["total_env_steps"] += result.env_steps
+        manifest["pending"] = pending
+        rundir.write_manifest(self.run_dir, manifest)
+        self._log({"phase/attempt_success": float(result.status == rundir.SUCCESS), **seconds}, manifest)
+
+    def _attempt_meta(
+        self, manifest: dict, phase: PlannedPhase, attempt: int, result: AttemptResult, reference: dict
+    ) -> dict:
+        """The attempt's meta.json (docs/run_directory.md), with the phase's own keys last."""
+        c, behavior = self.cfg, phase.behavior
+        return {
+            "phase": phase.index,
+            "cycle": phase.cycle,
+            "behavior": behavior,
+            "attempt": attempt,
+            "seed": phase.seeds[attempt],
+            "status": result.status,
+            "reason": result.reason,
+            "env_steps": result.env_steps,
+            "updates": result.updates,
+            "episodes": result.episodes,
+            "final_return": result.final_return,
+            "return_windows": result.stats.to_dict(),
+            "min_return": c.plateau.min_return_for(behavior),
+            "pass_return": c.plateau.pass_return_for(behavior),
+            "pass_metric": c.plateau.pass_metric,
+            "success_rate": result.success_rate,
+            "reference_return": float(reference["rewards"].sum()),
+            "random_return": manifest["random_returns"].get(behavior),
+            "incoming": manifest["incoming"],
+            "wall_time_s": result.wall_time_s,
+            # (phase env steps, mean return of the recent window) at every log interval
+            "return_history": [[s, r] for s, r in result.history if math.isfinite(r)],
+            # (phase env steps, share of the recent window's episodes with a success): Continual World's
+            # forward transfer reads it (selfexp.continual_world); empty for robots without success
+            "success_history": [[s, r] for s, r in result.success_history],
+            "created": rundir.now_iso(),
+            **phase.meta,
+        }
+
+    def _end_phase(self, manifest: dict, pending: dict, phase: PlannedPhase) -> None:
+        """The phase's record in the manifest: the attempt it keeps (or none), and the run moves on."""
+        index, cycle, behavior = phase.index, phase.cycle, phase.behavior
         last = pending["attempts"][-1]
         if last["status"] == rundir.SUCCESS:
             status, outcome, checkpoint = rundir.SUCCESS, "success", last["checkpoint"]
             self.accept(manifest, checkpoint)
-        elif c.plateau.on_fail == "accept":
+        elif self.cfg.plateau.on_fail == "accept":
             status, outcome, checkpoint = rundir.FAILED, rundir.ACCEPTED_FAILED, last["checkpoint"]
             self.accept(manifest, checkpoint)
         else:
@@ -570,32 +553,10 @@ class CurriculumRunner:
         dashboard.log_metrics(self.logger, metrics, step if step is not None else manifest["total_env_steps"])
 
     # --------------------------------------------------------------------------------- one attempt
-    def _train_attempt(
-        self,
-        index: int,
-        cycle: int,
-        behavior: str,
-        attempt: int,
-        seed: int,
-        actor_in: dict | None,
-        critic_in: dict | None,
-        manifest: dict,
-        hooks: tuple[PhaseCallback, ...] = (),
-        budget: int | None = None,
-    ) -> AttemptResult:
+    def _train_attempt(self, phase: PlannedPhase, attempt: int, base_step: int = 0) -> AttemptResult:
+        """Train the phase's `attempt`-th attempt; `base_step`: the run's env steps before it."""
         self.trainer.logger = self.logger
-        spec = AttemptSpec(
-            index=index,
-            cycle=cycle,
-            behavior=behavior,
-            attempt=attempt,
-            seed=seed,
-            actor_in=actor_in,
-            critic_in=critic_in,
-            base_step=manifest["total_env_steps"],
-            budget=budget,
-        )
-        return self.trainer.train(spec, hooks)
+        return self.trainer.train(phase, attempt, base_step)
 
 
 SUMMARY_COLUMNS = (

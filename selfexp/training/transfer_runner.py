@@ -26,7 +26,8 @@ from selfexp.training.intervention_hooks import (
     Selection,
     select_units,
 )
-from selfexp.training.runner import CurriculumRunner, PlannedPhase
+from selfexp.training.phase import PlannedPhase
+from selfexp.training.runner import CurriculumRunner
 
 INTERVENTION_FILE = "intervention.json"
 
@@ -155,39 +156,46 @@ class TransferRunner(CurriculumRunner):
     def total_phases(self) -> int:
         return len(self.transfers)
 
-    @property
-    def max_retries(self) -> int:
-        return 0  # a fixed budget is measured once (the authors' phase_retry_max 0)
-
-    def plan(self, index: int) -> PlannedPhase:
+    def plan(self, index: int, manifest: dict) -> PlannedPhase:
+        """The `index`-th transfer: one attempt (a fixed budget is measured once, the authors'
+        phase_retry_max 0) of profile.transfer_steps env steps from the source checkpoint, with the intervention."""
         t = self.transfers[index]
-        return PlannedPhase(index, t.source.cycle, t.target_position, t.target)
+        actor, critic = self._source_weights(t)
+        meta, files = self._record(t)
+        return PlannedPhase(
+            index,
+            t.source.cycle,
+            t.target_position,
+            t.target,
+            seeds=(transfer_seed(self.cfg.seed, t.source.index, t.target_position, 0),),
+            actor_in=actor,
+            critic_in=critic,
+            callbacks=self._callbacks(t),
+            budget=self.cfg.profile.transfer_steps,
+            meta=meta,
+            files=files,
+        )
 
-    def attempt_seed(self, phase: PlannedPhase, attempt: int) -> int:
-        t = self.transfers[phase.index]
-        return transfer_seed(self.cfg.seed, t.source.index, t.target_position, attempt)
-
-    def phase_inputs(self, manifest: dict, phase: PlannedPhase) -> tuple[dict | None, dict | None]:
-        path = self.transfers[phase.index].source.path
+    def _source_weights(self, t: PlannedTransfer) -> tuple[dict, dict | None]:
+        """The source checkpoint's actor, and its critic under sac.carry=actor_critic."""
+        path = t.source.path
         actor = load_tensors(path / rundir.ACTOR_FILE)
         critic = None
         if self.cfg.sac.carry == "actor_critic" and (path / rundir.CRITIC_FILE).is_file():
             critic = load_tensors(path / rundir.CRITIC_FILE)
         return actor, critic
 
-    def phase_hooks(self, phase: PlannedPhase) -> tuple[PhaseCallback, ...]:
-        t = self.transfers[phase.index]
+    def _callbacks(self, t: PlannedTransfer) -> tuple[PhaseCallback, ...]:
+        """The intervention's callback (a freeze, a lesion), none without one."""
         kind = self.cfg.intervention.kind
         if kind == "none":
             return ()
         selected = self.selections[t.source.name].selected
         return (HOOKS[kind](selected, lesion_seed(self.cfg.intervention.pick_seed, t.source.index)),)
 
-    def phase_budget(self, phase: PlannedPhase) -> int:
-        return self.cfg.profile.transfer_steps
-
-    def phase_record(self, phase: PlannedPhase) -> tuple[dict, dict]:
-        t, iv = self.transfers[phase.index], self.cfg.intervention
+    def _record(self, t: PlannedTransfer) -> tuple[dict, dict]:
+        """(the meta.json keys, intervention.json) of the transfer's checkpoint."""
+        iv = self.cfg.intervention
         meta = {
             "source_checkpoint": t.source_rel,
             "source_cycle": t.source.cycle,
