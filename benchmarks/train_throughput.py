@@ -207,7 +207,7 @@ def selfexp_loop(steps: int, warmup: int, overrides: list[str], app_threads: boo
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
-    from selfexp.training.phase import PlannedPhase
+    from selfexp.training.plan import PlannedPhase
     from selfexp.training.runner import CurriculumRunner
 
     register_configs()

@@ -18,9 +18,8 @@ from selfexp.io import load_tensors
 from selfexp.subnet.activations import layer_activations, layer_state, load_policy
 from selfexp.subnet.blocks import block_labels, block_sizes
 from selfexp.subnet.selection import LayerPools, layer_pools, reference_states
-from selfexp.training.callbacks import PhaseRun
 from selfexp.training.intervention_hooks import HOOKS, FreezeUnits, InterventionError, lesion, select_units
-from selfexp.training.phase import PlannedPhase
+from selfexp.training.plan import PhaseRun, PlannedPhase
 from tests.conftest import run_app
 
 # a transfer a few collector batches long: 160 random-action warm-up steps, then updates

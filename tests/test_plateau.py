@@ -80,3 +80,26 @@ def test_relative_change_uses_the_previous_mean_with_eps():
 def test_bad_window_is_refused():
     with pytest.raises(ValueError, match="plateau window must be >= 1"):
         PlateauDetector(0, 0, 0.05, 1.0)
+
+
+def test_the_verdict_passes_a_budget_and_judges_a_plateau_run_on_its_return_or_success_rate():
+    """A fixed budget passes whatever it reached; otherwise the final return (per behaviour) or, under
+    pass_metric=success, the success rate must reach its threshold, and a failure says which fell short."""
+    from selfexp.config import PlateauConfig
+    from selfexp.training.plateau import verdict
+
+    cfg = PlateauConfig(pass_return=100.0, pass_return_by_behavior={"bob": 20.0})
+    assert verdict(cfg, "walk", 320, "budget", float("nan"), None) == ("success", "budget")
+    assert verdict(cfg, "walk", None, "plateau", 150.0, None) == ("success", "plateau")
+    assert verdict(cfg, "bob", None, "plateau", 25.0, None) == ("success", "plateau")
+    assert verdict(cfg, "walk", None, "max_steps", 25.0, None) == (
+        "failed",
+        "max_steps; final return 25.0 below the pass threshold 100",
+    )
+    assert verdict(cfg, "walk", None, "max_steps", float("nan"), None)[0] == "failed"
+    arm = PlateauConfig(pass_metric="success", pass_success=0.5)
+    assert verdict(arm, "reach", None, "max_steps", 0.0, 0.5) == ("success", "max_steps")
+    assert verdict(arm, "reach", None, "max_steps", 5000.0, None) == (
+        "failed",
+        "max_steps; success rate 0.00 below the pass threshold 0.5",
+    )

@@ -564,7 +564,7 @@ def _smoke_attempt(tmp_path, behavior: str, *overrides: str, budget: int | None 
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
-    from selfexp.training.phase import PlannedPhase
+    from selfexp.training.plan import PlannedPhase
     from selfexp.training.runner import CurriculumRunner
 
     register_configs()
@@ -800,7 +800,7 @@ def test_a_running_phase_follows_the_cores_other_jobs_leave_free(tmp_path, monke
 
     from selfexp import cores
     from selfexp.config import register_configs
-    from selfexp.training.phase import PlannedPhase
+    from selfexp.training.plan import PlannedPhase
     from selfexp.training.runner import CurriculumRunner
 
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)

@@ -1,17 +1,12 @@
-"""What a phase attempt does beside its loop, as callbacks (the pattern of BenchMARL's `Callback`).
-
-The loop (selfexp.training.phase) collects a batch, puts it in the replay buffer, runs the SAC updates, makes its
-host checks and asks its callbacks whether to stop. Everything else is a callback, called in list order at the
-points of `PhaseCallback`: the progress bar and dashboard scalars, the success rate and the thread sharing here,
-the plateau stop and the pass/fail verdict in selfexp.training.plateau, freezing and lesioning in
-selfexp.training.intervention_hooks."""
+"""The trainer's own phase callbacks (selfexp.training.plan.PhaseCallback): the progress bar and dashboard
+scalars, the success rate, the thread sharing and the plateau stop with its pass/fail verdict (the rule itself
+is selfexp.training.plateau). A phase's own ones (freezing, lesioning) are selfexp.training.intervention_hooks'."""
 
 from __future__ import annotations
 
 import math
 import sys
 from collections import deque
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,74 +15,16 @@ from torchrl._utils import timeit
 from tqdm import tqdm
 
 from selfexp import cores, dashboard
+from selfexp.training.plan import PhaseCallback, PhaseRun
+from selfexp.training.plateau import PlateauDetector, verdict
 
 if TYPE_CHECKING:
-    from selfexp.config import ProfileConfig
-    from selfexp.training.phase import PlannedPhase
-    from selfexp.training.plateau import PlateauDetector
-    from selfexp.training.sac import SACAgent
+    from selfexp.config import PlateauConfig, ProfileConfig
 
 # TorchRL timeit sections of an attempt, logged as time/<name>_s (totals over the attempt): the collector's batches
 # (policy and env steps), replay (extend, sample), the attempt's first SAC update (the loss's compile, once per
 # process), the other updates, and the host checks
 TIMERS = ("collect", "replay", "first_update", "update", "checks")
-
-
-@dataclass
-class PhaseRun:
-    """What the loop shares with its callbacks: the attempt, its agent and env, and how far it got."""
-
-    phase: PlannedPhase
-    attempt: int
-    base_step: int  # the run's env steps before this attempt
-    max_steps: int  # the attempt's most env steps: its fixed budget or plateau.max_steps
-    agent: SACAgent | None = None
-    env: Any = None  # the training env (its physics threads)
-    steps: int = 0
-    updates: int = 0
-    batch: Any = None  # the last collector batch
-    losses: dict[str, torch.Tensor] = field(default_factory=dict)  # the last update's
-    # the returns and task successes of the episodes that ended since the last host check (at a host check)
-    returns: list[float] = field(default_factory=list)
-    successes: list[bool] = field(default_factory=list)
-    clock: Any = None  # the attempt's timeit clock
-
-    @property
-    def seed(self) -> int:
-        """The attempt's seed."""
-        return self.phase.seeds[self.attempt]
-
-    @property
-    def global_step(self) -> int:
-        """The run's env steps so far (the dashboard's x axis)."""
-        return self.base_step + self.steps
-
-
-class PhaseCallback:
-    """One concern of a phase attempt, called by the loop at fixed points; the base class does nothing at each."""
-
-    def on_start(self, run: PhaseRun) -> None:
-        """After the incoming weights are loaded, before the first collection and update."""
-
-    def on_update(self, run: PhaseRun) -> None:
-        """After every SAC update's optimiser steps (and its Polyak step), inside the update's timer."""
-
-    def on_batch(self, run: PhaseRun) -> None:
-        """After every collector batch, its updates and the collector's weight sync."""
-
-    def on_check(self, run: PhaseRun) -> None:
-        """At a host check, inside its timer, with the episodes that ended since the last (before the finite-loss
-        check, so a diverged attempt still records them)."""
-
-    def on_log(self, run: PhaseRun) -> None:
-        """At a log interval (profile.log_every), after its host check."""
-
-    def stop(self, run: PhaseRun) -> str | None:
-        """After each host check: why the attempt ends now, or None to go on."""
-        return None
-
-    def on_end(self, run: PhaseRun) -> None:
-        """When the loop ends, however it ends (a stop, a diverged loss, an interrupt, an error)."""
 
 
 class ProgressLog(PhaseCallback):
@@ -204,3 +141,50 @@ def finite(v) -> bool:
         return math.isfinite(float(v))
     except (TypeError, ValueError):
         return False
+
+
+class PlateauStop(PhaseCallback):
+    """The plateau rule (selfexp.training.plateau) as a callback: ends an attempt at a plateau (from
+    plateau.min_steps on) or at its most env steps, and gives its verdict.
+
+    With a fixed `budget` of env steps (transfers) there is no plateau switching: the attempt runs its budget and
+    passes unless its loss diverges. Otherwise it passes on the last window's return (plateau.pass_return) or its
+    success rate (plateau.pass_metric=success)."""
+
+    def __init__(self, cfg: PlateauConfig, behavior: str, budget: int | None):
+        self.cfg, self.behavior, self.budget = cfg, behavior, budget
+        self.max_steps = budget if budget is not None else cfg.max_steps
+        self.detector = PlateauDetector(
+            cfg.window_episodes, cfg.min_return_for(behavior), cfg.rel_change, cfg.std_coeff
+        )
+        # (phase env steps, mean return of the recent window) at every log interval
+        self.history: list[tuple[int, float]] = []
+        self._checked_episodes = -1
+
+    def on_check(self, run: PhaseRun) -> None:
+        self.detector.add(run.returns)
+
+    def on_log(self, run: PhaseRun) -> None:
+        self.history.append((run.steps, self.detector.recent_mean()))
+
+    def stop(self, run: PhaseRun) -> str | None:
+        if (
+            self.budget is None
+            and run.steps >= self.cfg.min_steps
+            and self.detector.episodes != self._checked_episodes
+        ):
+            self._checked_episodes = self.detector.episodes  # the windows only change when episodes end
+            if self.detector.stats().plateaued:
+                return "plateau"
+        if run.steps >= self.max_steps:
+            return "max_steps" if self.budget is None else "budget"
+        return None
+
+    def final_return(self) -> float:
+        """The recent window's mean return: what the return verdict judges."""
+        stats = self.detector.stats()
+        return stats.mu_recent if stats.full else self.detector.recent_mean()
+
+    def verdict(self, reason: str, success_rate: float | None) -> tuple[str, str]:
+        """(status, reason) of an attempt that ended for `reason` without a diverged loss (plateau.verdict)."""
+        return verdict(self.cfg, self.behavior, self.budget, reason, self.final_return(), success_rate)

@@ -15,7 +15,7 @@ from selfexp.config import InterventionConfig
 from selfexp.policy import PolicyNet
 from selfexp.seeds import pick_generator
 from selfexp.subnet.selection import LayerPools
-from selfexp.training.callbacks import PhaseCallback, PhaseRun
+from selfexp.training.plan import PhaseCallback, PhaseRun
 
 
 class InterventionError(ValueError):

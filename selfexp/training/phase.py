@@ -1,6 +1,6 @@
 """One phase attempt's training: env, collector, fresh replay buffer, SAC updates, plateau or fixed budget.
 
-Everything beside collect, extend, update and the host checks is a callback (selfexp.training.callbacks): the
+Everything beside collect, extend, update and the host checks is a callback (selfexp.training.plan): the
 progress log, the success rate, the thread sharing, the plateau stop and verdict, freezing and lesioning, so the
 loop here has no branch for any of them.
 
@@ -22,16 +22,10 @@ from torchrl._utils import timeit
 from selfexp import interrupt, rundir
 from selfexp.config import TrainConfig
 from selfexp.policy import NetworkSpec
-from selfexp.training.callbacks import (
-    PhaseCallback,
-    PhaseRun,
-    ProgressLog,
-    ShareCores,
-    SuccessRate,
-    threads_text,
-)
+from selfexp.training.callbacks import PlateauStop, ProgressLog, ShareCores, SuccessRate, threads_text
 from selfexp.training.env import make_train_env
-from selfexp.training.plateau import PlateauStats, PlateauStop
+from selfexp.training.plan import PhaseCallback, PhaseRun, PlannedPhase
+from selfexp.training.plateau import PlateauStats
 from selfexp.training.sac import NonFiniteLoss, SACAgent, make_agent, make_replay_buffer
 
 # what the replay buffer keeps of each transition
@@ -76,27 +70,6 @@ class FinishedEpisodes:
         successes = torch.cat(self._successes)[done].tolist() if self._successes else []
         self._done, self._returns, self._successes = [], [], []
         return returns, successes
-
-
-@dataclass(frozen=True)
-class PlannedPhase:
-    """One phase of a run's plan (selfexp.training.runner plans a curriculum's, transfer_runner a transfer run's):
-    where it sits, its attempts' seeds, the weights they start from, what they run with, what ends them and what
-    they record beside the common keys."""
-
-    index: int
-    cycle: int
-    position: int  # its behaviour's place in the cycle (or a transfer target's among the source's behaviours)
-    behavior: str
-    # attempt k's seed (its env, collector, torch and reference episode); the phase takes at most len(seeds) attempts
-    seeds: tuple[int, ...]
-    actor_in: dict | None = None  # the weights every attempt starts from (None: fresh)
-    critic_in: dict | None = None
-    callbacks: tuple[PhaseCallback, ...] = ()  # the phase's own (a freeze, a lesion), after the trainer's
-    # a fixed budget of env steps (transfers): no plateau switching, passes unless the loss diverges
-    budget: int | None = None
-    meta: dict = field(default_factory=dict)  # extra meta.json keys of each attempt's checkpoint
-    files: dict = field(default_factory=dict)  # extra JSON files of each attempt's checkpoint, by name
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """The plateau rule of the paper's S9: two consecutive episode-return windows, minimum return,
-relative change of the means, and a standard-deviation safeguard; and, as a phase callback, the stop it makes
-and the pass/fail verdict of the attempt it ends."""
+relative change of the means, and a standard-deviation safeguard; and the pass/fail verdict of the attempt it
+ends (selfexp.training.callbacks.PlateauStop makes the rule a phase's stop)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from selfexp import rundir
-from selfexp.training.callbacks import PhaseCallback, PhaseRun
 
 if TYPE_CHECKING:
     from selfexp.config import PlateauConfig
@@ -93,64 +92,25 @@ class PlateauDetector:
         return float(np.mean(np.asarray(self._returns)[-self.window :]))
 
 
-class PlateauStop(PhaseCallback):
-    """Ends an attempt at a plateau (from plateau.min_steps on) or at its most env steps, and gives its verdict.
-
-    With a fixed `budget` of env steps (transfers) there is no plateau switching: the attempt runs its budget and
-    passes unless its loss diverges. Otherwise it passes on the last window's return (plateau.pass_return) or its
-    success rate (plateau.pass_metric=success)."""
-
-    def __init__(self, cfg: PlateauConfig, behavior: str, budget: int | None):
-        self.cfg, self.behavior, self.budget = cfg, behavior, budget
-        self.max_steps = budget if budget is not None else cfg.max_steps
-        self.detector = PlateauDetector(
-            cfg.window_episodes, cfg.min_return_for(behavior), cfg.rel_change, cfg.std_coeff
-        )
-        # (phase env steps, mean return of the recent window) at every log interval
-        self.history: list[tuple[int, float]] = []
-        self._checked_episodes = -1
-
-    def on_check(self, run: PhaseRun) -> None:
-        self.detector.add(run.returns)
-
-    def on_log(self, run: PhaseRun) -> None:
-        self.history.append((run.steps, self.detector.recent_mean()))
-
-    def stop(self, run: PhaseRun) -> str | None:
-        if (
-            self.budget is None
-            and run.steps >= self.cfg.min_steps
-            and self.detector.episodes != self._checked_episodes
-        ):
-            self._checked_episodes = self.detector.episodes  # the windows only change when episodes end
-            if self.detector.stats().plateaued:
-                return "plateau"
-        if run.steps >= self.max_steps:
-            return "max_steps" if self.budget is None else "budget"
-        return None
-
-    def final_return(self) -> float:
-        """The recent window's mean return: what the return verdict judges."""
-        stats = self.detector.stats()
-        return stats.mu_recent if stats.full else self.detector.recent_mean()
-
-    def verdict(self, reason: str, success_rate: float | None) -> tuple[str, str]:
-        """(status, reason) of an attempt that ended for `reason` without a diverged loss."""
-        c = self.cfg
-        if self.budget is not None:
-            return (
-                rundir.SUCCESS,
-                reason,
-            )  # a fixed budget is the whole measurement, whatever the return reached
-        if c.pass_metric == "success":
-            if success_rate is not None and success_rate >= c.pass_success:
-                return rundir.SUCCESS, reason
-            rate = success_rate or 0.0
-            return (
-                rundir.FAILED,
-                f"{reason}; success rate {rate:.2f} below the pass threshold {c.pass_success:g}",
-            )
-        final, threshold = self.final_return(), c.pass_return_for(self.behavior)
-        if math.isfinite(final) and final >= threshold:
+def verdict(
+    cfg: PlateauConfig,
+    behavior: str,
+    budget: int | None,
+    reason: str,
+    final_return: float,
+    success_rate: float | None,
+) -> tuple[str, str]:
+    """(status, reason) of an attempt that ended for `reason` without a diverged loss: a fixed `budget` passes
+    (it is the whole measurement, whatever the return reached); otherwise the success rate passes at
+    plateau.pass_success (plateau.pass_metric=success), or the final return at plateau.pass_return."""
+    if budget is not None:
+        return rundir.SUCCESS, reason
+    if cfg.pass_metric == "success":
+        if success_rate is not None and success_rate >= cfg.pass_success:
             return rundir.SUCCESS, reason
-        return rundir.FAILED, f"{reason}; final return {final:.1f} below the pass threshold {threshold:g}"
+        rate, need = success_rate or 0.0, cfg.pass_success
+        return rundir.FAILED, f"{reason}; success rate {rate:.2f} below the pass threshold {need:g}"
+    threshold = cfg.pass_return_for(behavior)
+    if math.isfinite(final_return) and final_return >= threshold:
+        return rundir.SUCCESS, reason
+    return rundir.FAILED, f"{reason}; final return {final_return:.1f} below the pass threshold {threshold:g}"

@@ -25,7 +25,8 @@ from selfexp.seeds import baseline_seed, phase_seed
 from selfexp.training.callbacks import threads_text
 from selfexp.training.compile import resolve_backend
 from selfexp.training.env import make_train_env
-from selfexp.training.phase import AttemptResult, PhaseTrainer, PlannedPhase
+from selfexp.training.phase import AttemptResult, PhaseTrainer
+from selfexp.training.plan import PlannedPhase
 from selfexp.training.sac import network_spec, replay_buffer_bytes
 
 __all__ = ["AttemptResult", "CurriculumRunner", "PlannedPhase", "RunConfigMismatch", "config_changes"]

@@ -19,14 +19,13 @@ from selfexp.seeds import lesion_seed, transfer_seed
 from selfexp.subnet.errors import AnalysisError
 from selfexp.subnet.selection import layer_pools, reference_states
 from selfexp.subnet.settings import resolve_layers
-from selfexp.training.callbacks import PhaseCallback
 from selfexp.training.intervention_hooks import (
     HOOKS,
     InterventionError,
     Selection,
     select_units,
 )
-from selfexp.training.phase import PlannedPhase
+from selfexp.training.plan import PhaseCallback, PlannedPhase
 from selfexp.training.runner import CurriculumRunner
 
 INTERVENTION_FILE = "intervention.json"
