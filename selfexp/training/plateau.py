@@ -1,13 +1,21 @@
 """The plateau rule of the paper's S9: two consecutive episode-return windows, minimum return,
-relative change of the means, and a standard-deviation safeguard."""
+relative change of the means, and a standard-deviation safeguard; and the pass/fail verdict of the attempt it
+ends (selfexp.training.callbacks.PlateauStop makes the rule a phase's stop)."""
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from selfexp import rundir
+
+if TYPE_CHECKING:
+    from selfexp.config import PlateauConfig
 
 
 @dataclass(frozen=True)
@@ -82,3 +90,27 @@ class PlateauDetector:
         if not self._returns:
             return float("nan")
         return float(np.mean(np.asarray(self._returns)[-self.window :]))
+
+
+def verdict(
+    cfg: PlateauConfig,
+    behavior: str,
+    budget: int | None,
+    reason: str,
+    final_return: float,
+    success_rate: float | None,
+) -> tuple[str, str]:
+    """(status, reason) of an attempt that ended for `reason` without a diverged loss: a fixed `budget` passes
+    (it is the whole measurement, whatever the return reached); otherwise the success rate passes at
+    plateau.pass_success (plateau.pass_metric=success), or the final return at plateau.pass_return."""
+    if budget is not None:
+        return rundir.SUCCESS, reason
+    if cfg.pass_metric == "success":
+        if success_rate is not None and success_rate >= cfg.pass_success:
+            return rundir.SUCCESS, reason
+        rate, need = success_rate or 0.0, cfg.pass_success
+        return rundir.FAILED, f"{reason}; success rate {rate:.2f} below the pass threshold {need:g}"
+    threshold = cfg.pass_return_for(behavior)
+    if math.isfinite(final_return) and final_return >= threshold:
+        return rundir.SUCCESS, reason
+    return rundir.FAILED, f"{reason}; final return {final_return:.1f} below the pass threshold {threshold:g}"
