@@ -258,20 +258,32 @@ def test_success_as_pass_metric_is_refused_for_a_robot_without_success(tmp_path)
 def test_forgetting_is_success_after_the_own_phase_minus_at_the_cycle_end(monkeypatch, tmp_path):
     """Continual World's F_i = p_i(end of task i) - p_i(end of the sequence), per cycle, on a scripted run."""
     from selfexp import continual_world as cw
+    from selfexp.records import RunManifest
 
     table = {  # (checkpoint, task) -> success rate
         ("a", "hammer"): 0.8, ("a", "faucet_close"): 0.1,
         ("b", "hammer"): 0.3, ("b", "faucet_close"): 0.9,
     }  # fmt: skip
+
+    def phase(index, cycle, behavior, checkpoint):
+        status = "success" if checkpoint else "failed"
+        return {"index": index, "cycle": cycle, "behavior": behavior, "status": status, "checkpoint": checkpoint,
+                "attempts": [{"attempt": 0, "status": status, "checkpoint": checkpoint or "c"}]}  # fmt: skip
+
     phases = [
-        {"index": 0, "cycle": 0, "behavior": "hammer", "checkpoint": "a"},
-        {"index": 1, "cycle": 0, "behavior": "faucet_close", "checkpoint": "b"},
+        phase(0, 0, "hammer", "a"),
+        phase(1, 0, "faucet_close", "b"),
         # a reverted phase keeps the policy it started from
-        {"index": 2, "cycle": 1, "behavior": "hammer", "checkpoint": None},
+        phase(2, 1, "hammer", None),
     ]
-    manifest = {"curriculum": {"behaviors": ["hammer", "faucet_close"]}, "robot": {"max_episode_steps": 200},
-                "phases": phases}  # fmt: skip
-    monkeypatch.setattr(cw.rundir, "read_manifest", lambda run: manifest)
+    manifest = RunManifest.from_dict(
+        {"schema_version": 2, "kind": "selfexp-run", "status": "running", "seed": 0, "next_phase": 3,
+         "incoming": None, "phases": phases,
+         "robot": {"name": "sawyer", "obs_dim": 39, "action_dim": 4, "joint_names": [], "max_episode_steps": 200},
+         "network": {"obs_dim": 39, "act_dim": 4, "depth": 2, "width": 8, "activation": "relu"},
+         "curriculum": {"name": "cw_pair", "behaviors": ["hammer", "faucet_close"], "cycles": 2}}
+    )  # fmt: skip
+    monkeypatch.setattr(cw.rundir, "read_run", lambda run: manifest)
     monkeypatch.setattr(cw.rundir, "load_actor", lambda path, m: path.name)
     monkeypatch.setattr(cw, "success_rate", lambda net, task, **kw: table[(net, task)])
     m = cw.continual_world_metrics(tmp_path)
