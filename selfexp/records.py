@@ -9,6 +9,7 @@ them; training, the analysis, the monitor and the replay use the same types.
 
 from __future__ import annotations
 
+import functools
 import types
 import typing
 from collections.abc import Mapping
@@ -47,6 +48,13 @@ def _types_of(hint: Any) -> tuple[type, ...]:
         origin = typing.get_origin(h)
         out.append(dict if _is_record(h) else list if origin is tuple else (origin or h))
     return tuple(out)
+
+
+@functools.cache
+def _spec_of(cls: type) -> tuple[tuple[str, Any, bool], ...]:
+    """A record's fields (name, annotation, required), read once per class."""
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, hints[f.name], f.default is MISSING) for f in fields(cls) if f.name != "extra")  # type: ignore[arg-type]
 
 
 def _parse(hint: Any, value: Any, where: str) -> Any:
@@ -95,9 +103,8 @@ class _Record:
     extra: dict
 
     @classmethod
-    def _spec(cls) -> list[tuple[str, Any, bool]]:
-        hints = typing.get_type_hints(cls)
-        return [(f.name, hints[f.name], f.default is MISSING) for f in fields(cls) if f.name != "extra"]  # type: ignore[arg-type]
+    def _spec(cls) -> tuple[tuple[str, Any, bool], ...]:
+        return _spec_of(cls)
 
     @classmethod
     def from_dict(cls, d: Any, where: str) -> typing.Self:

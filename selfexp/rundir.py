@@ -109,14 +109,21 @@ def is_run_dir(path: str | os.PathLike) -> bool:
 
 
 def read_run(run: str | os.PathLike) -> RunManifest:
-    """A run's manifest as its typed record (selfexp.records.RunManifest), checked as read_manifest checks it."""
-    return RunManifest.from_dict(read_manifest(run), str(manifest_path(run)))
+    """A run's manifest as its typed record (selfexp.records.RunManifest): kind, schema version, every required
+    key and type checked; a missing, truncated or incomplete manifest is one RunDirError line naming the file."""
+    return RunManifest.from_dict(_manifest_data(run), str(manifest_path(run)))
 
 
 def read_manifest(run: str | os.PathLike) -> dict:
-    """Read a run's manifest as plain data (the training loop's own, which it updates and writes back) and check
-    it against RunManifest (kind, schema version, every required key and type); a missing, truncated or
-    incomplete manifest is one RunDirError line naming the file."""
+    """The same manifest, checked as read_run checks it, as plain data: the training loop's own, which it updates
+    and writes back."""
+    manifest = _manifest_data(run)
+    RunManifest.from_dict(manifest, str(manifest_path(run)))
+    return manifest
+
+
+def _manifest_data(run: str | os.PathLike) -> dict:
+    """manifest.json's JSON, unchecked; a missing or unreadable file is one RunDirError line."""
     run = Path(run)
     path = manifest_path(run)
     if not path.is_file():
@@ -127,7 +134,6 @@ def read_manifest(run: str | os.PathLike) -> dict:
         raise RunDirError(f"{exc} (a truncated or edited manifest)") from None
     except OSError as exc:
         raise RunDirError(f"{path}: unreadable manifest ({exc.strerror})") from None
-    RunManifest.from_dict(manifest, str(path))
     return manifest
 
 

@@ -9,6 +9,7 @@ peg-unplug-side).
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 from multiprocessing import shared_memory
 
@@ -270,10 +271,8 @@ class WorkerPool:
     def close(self) -> None:
         """Stop the workers and free the shared memory (each once)."""
         for conn in self._conns:
-            try:
+            with contextlib.suppress(BrokenPipeError, OSError):  # a worker already gone
                 conn.send(("close", None))
-            except (BrokenPipeError, OSError):
-                pass
         for proc in self._procs:
             proc.join(timeout=10)
             if proc.is_alive():
