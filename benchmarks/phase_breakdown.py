@@ -1,4 +1,4 @@
-"""Where a demo-profile run's time goes, stage by stage: the training app's own run (CurriculumRunner.run) of two
+"""Where a demo-profile run's time goes, stage by stage: the training app's own run (Experiment.run) of two
 fixed-length demo phases (quadruped walk then wiggle) with the monitor on, every stage wrapped in a timer.
 
     python benchmarks/phase_breakdown.py [--steps 57344] [--behaviors walk wiggle] [--out ...]
@@ -75,7 +75,7 @@ def instrument() -> None:
 
     from selfexp import cores, monitor
     from selfexp.envs.batched import BatchedMujocoEnv
-    from selfexp.training import callbacks, phase, plateau, runner, sac
+    from selfexp.training import callbacks, experiment, phase, plateau, sac
 
     patch(phase, "make_train_env", "train_env_build")
     patch(phase, "make_agent", "agent_build")
@@ -93,10 +93,10 @@ def instrument() -> None:
     patch(cores.ThreadShare, "poll", "thread_share")
     patch(callbacks.ProgressLog, "on_log", "log_progress")
     patch(phase.PhaseTrainer, "train", "phase_attempt")
-    patch(runner.CurriculumRunner, "_random_returns", "random_baselines")
-    patch(runner.CurriculumRunner, "_reference", "reference_episode")
-    patch(runner.rundir, "write_checkpoint", "checkpoint_write")
-    patch(runner.rundir, "write_manifest", "manifest_write")
+    patch(experiment.Experiment, "_random_returns", "random_baselines")
+    patch(experiment.Experiment, "_reference", "reference_episode")
+    patch(experiment.rundir, "write_checkpoint", "checkpoint_write")
+    patch(experiment.rundir, "write_manifest", "manifest_write")
     patch(monitor.SelfMonitor, "after_phase", "monitor_submit")
     patch(monitor.SelfMonitor, "close", "monitor_wait")
 
@@ -167,7 +167,7 @@ def main() -> None:
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
-    from selfexp.training.runner import CurriculumRunner
+    from selfexp.training.experiment import experiment_for
 
     instrument()
     register_configs()
@@ -185,7 +185,7 @@ def main() -> None:
     r0 = resource.getrusage(resource.RUSAGE_SELF)
     t0, c0 = time.perf_counter(), time.process_time()
     with tempfile.TemporaryDirectory(prefix="phase_breakdown_") as tmp:
-        init = timed("runner_init (probe env)", CurriculumRunner)
+        init = timed("runner_init (probe env)", experiment_for)
         runner = init(tc, Path(tmp) / "run", echo=said.append)
         manifest = runner.run()
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -207,8 +207,8 @@ def selfexp_loop(steps: int, warmup: int, overrides: list[str], app_threads: boo
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
+    from selfexp.training.experiment import experiment_for
     from selfexp.training.plan import PlannedPhase
-    from selfexp.training.runner import CurriculumRunner
 
     register_configs()
     conf = Path(__file__).resolve().parents[1] / "conf"
@@ -219,13 +219,13 @@ def selfexp_loop(steps: int, warmup: int, overrides: list[str], app_threads: boo
     tc = OmegaConf.to_object(cfg)
     tmp = Path("benchmarks/results/_loop_run")
     said: list[str] = []
-    runner = CurriculumRunner(tc, tmp, echo=said.append)
+    runner = experiment_for(tc, tmp, echo=said.append)
     if app_threads:
         runner._pick_threads()
     threads_at_start = torch.get_num_threads()
     manifest = {"total_env_steps": 0}
     t0 = time.perf_counter()
-    res = runner._train_attempt(PlannedPhase(0, 0, 0, "walk", seeds=(0,)), 0, manifest["total_env_steps"])
+    res = runner.train_attempt(PlannedPhase(0, 0, 0, "walk", seeds=(0,)), 0, manifest["total_env_steps"])
     wall = time.perf_counter() - t0
     p = tc.profile
     return {

@@ -27,6 +27,7 @@ from selfexp import dashboard, rundir
 from selfexp.config import MonitorConfig, TrainConfig
 from selfexp.io import DiskFull, append_line
 from selfexp.subnet.settings import SELECTION_DEFAULTS
+from selfexp.training.plan import RunCallback
 
 MONITOR_FILE = "monitor.jsonl"
 # the worker's nice level: the training loop keeps the cores; not SCHED_IDLE, which a run that keeps every core
@@ -170,8 +171,10 @@ def _worker_init() -> None:
     torch.set_num_threads(1)
 
 
-class SelfMonitor:
-    """Queues every not yet analysed pair of neighbouring accepted checkpoints to one background worker."""
+class SelfMonitor(RunCallback):
+    """Queues every not yet analysed pair of neighbouring accepted checkpoints to one background worker; as the
+    experiment's run callback, it starts with the pairs an earlier command left unanalysed (killed, or a full
+    disk) and waits for the last analysis before the run is marked finished."""
 
     def __init__(self, cfg: TrainConfig, run_dir: str | os.PathLike, *, logger=None, echo=print):
         # off (monitor.self=false, or null without a dashboard): after_phase and close do nothing
@@ -188,6 +191,15 @@ class SelfMonitor:
         # a full disk met writing monitor.jsonl: raised in the training thread at the next phase or at close, so
         # the app ends in its one line; the pair stays unwritten, and the resume analyses it again
         self._disk_full: DiskFull | None = None
+
+    def on_start(self, experiment, manifest: dict) -> None:
+        """The run's logger, monitor.jsonl as it is now (under the run's lock), and the pairs left unanalysed."""
+        self.logger = experiment.logger
+        self._done = {(r["source"], r["target"]) for r in read_records(self.run_dir)}
+        self.after_phase(manifest)
+
+    def on_phases_done(self, manifest: dict) -> None:
+        self.close(wait=True)
 
     def after_phase(self, manifest: dict) -> None:
         """Submit the pairs the finished phase completed (and any a killed run left unanalysed); raises only the

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # what a training process loads: the runners, the monitor and its settings (SelfMonitor resolves them at start)
 TRAINING_SIDE = """
 import json, sys, types
-import selfexp.training.app, selfexp.training.runner, selfexp.training.transfer_runner, selfexp.monitor
+import selfexp.training.app, selfexp.training.experiment, selfexp.training.transfer_plan, selfexp.monitor
 from selfexp.config import MonitorConfig
 selfexp.monitor.settings_for(types.SimpleNamespace(monitor=MonitorConfig(), study=None))
 print(json.dumps(sorted(m for m in sys.modules if m.startswith(("selfexp.analysis", "matplotlib")))))

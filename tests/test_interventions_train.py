@@ -280,7 +280,7 @@ def test_transfer_refusals_are_one_line_and_write_nothing(smoke_run, tmp_path):
 @pytest.mark.slow
 def test_the_source_cycles_are_a_window(smoke_run):
     """Early-cycle sources beside late ones: transfer.min_source_cycle and max_source_cycle bound the cycles."""
-    from selfexp.training.transfer_runner import _source
+    from selfexp.training.transfer_plan import _source
 
     cycles = {c.cycle for c in rundir.checkpoints(smoke_run)}
     assert cycles == {0, 1}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from selfexp.training.runner import summary_table
+from selfexp.training.summary import summary_table
 
 
 def test_summary_table_lists_phases_with_best_final_and_kept_attempts_and_random_returns():

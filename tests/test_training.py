@@ -20,7 +20,7 @@ import torch
 from selfexp import rundir
 from selfexp.envs import deterministic_rollout, make_env
 from selfexp.sweeps import expand_ranges
-from selfexp.training.runner import summary_table
+from selfexp.training.summary import summary_table
 from tests.conftest import ROOT, app_env, default_sigint, run_app
 
 
@@ -564,14 +564,14 @@ def _smoke_attempt(tmp_path, behavior: str, *overrides: str, budget: int | None 
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
+    from selfexp.training.experiment import experiment_for
     from selfexp.training.plan import PlannedPhase
-    from selfexp.training.runner import CurriculumRunner
 
     register_configs()
     with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("train", overrides=["profile=smoke", "logger=none", *overrides]))
-    runner = CurriculumRunner(cfg, tmp_path / "run", echo=lambda *a: None)
-    return runner._train_attempt(PlannedPhase(0, 0, 0, behavior, seeds=(0,), budget=budget), attempt=0)
+    experiment = experiment_for(cfg, tmp_path / "run", echo=lambda *a: None)
+    return experiment.train_attempt(PlannedPhase(0, 0, 0, behavior, seeds=(0,), budget=budget), attempt=0)
 
 
 def test_host_checks_at_log_intervals_see_the_same_episodes_and_stop_at_an_interval(tmp_path, monkeypatch):
@@ -752,7 +752,7 @@ def test_no_two_runs_of_a_seed_sweep_share_a_stream(smoke_run):
 
 
 def test_a_run_made_before_a_key_existed_resumes_at_what_it_did(smoke_run):
-    from selfexp.training.runner import config_changes
+    from selfexp.training.resume import config_changes
 
     now = rundir.read_train_config(smoke_run)
     old = {
@@ -773,7 +773,7 @@ def test_random_policy_baseline_depends_on_the_run_seed_only(tmp_path):
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
-    from selfexp.training.runner import CurriculumRunner
+    from selfexp.training.experiment import experiment_for
 
     register_configs()
     with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
@@ -782,9 +782,9 @@ def test_random_policy_baseline_depends_on_the_run_seed_only(tmp_path):
     for global_seed in (0, 123):
         torch.manual_seed(global_seed)
         manifest = {"random_returns": {}}
-        runner = CurriculumRunner(cfg, tmp_path / f"run{global_seed}", echo=lambda *a: None)
+        experiment = experiment_for(cfg, tmp_path / f"run{global_seed}", echo=lambda *a: None)
         (tmp_path / f"run{global_seed}").mkdir()
-        runner._random_returns(manifest)
+        experiment._random_returns(manifest)
         results.append(manifest["random_returns"])
     assert set(results[0]) == {"walk", "wiggle", "bob"}
     assert results[0] == results[1]
@@ -800,8 +800,8 @@ def test_a_running_phase_follows_the_cores_other_jobs_leave_free(tmp_path, monke
 
     from selfexp import cores
     from selfexp.config import register_configs
+    from selfexp.training.experiment import experiment_for
     from selfexp.training.plan import PlannedPhase
-    from selfexp.training.runner import CurriculumRunner
 
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     made: list[cores.ThreadShare] = []
@@ -825,11 +825,11 @@ def test_a_running_phase_follows_the_cores_other_jobs_leave_free(tmp_path, monke
     with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("train", overrides=overrides))
     lines: list[str] = []
-    runner = CurriculumRunner(cfg, tmp_path / "run", echo=lines.append)
+    experiment = experiment_for(cfg, tmp_path / "run", echo=lines.append)
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(2)
-        res = runner._train_attempt(PlannedPhase(0, 0, 0, "walk", seeds=(0,)), attempt=0)
+        res = experiment.train_attempt(PlannedPhase(0, 0, 0, "walk", seeds=(0,)), attempt=0)
         after = torch.get_num_threads()
     finally:
         torch.set_num_threads(before)

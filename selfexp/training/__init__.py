@@ -1,1 +1,1 @@
-"""Continual SAC training: the curriculum runner, SAC parts, the plateau rule and the Hydra app glue."""
+"""Continual SAC training: run plans, the experiment that runs them, the phase loop and its callbacks, SAC parts, the plateau rule and the Hydra app glue."""

@@ -29,34 +29,23 @@ def to_train_config(cfg: DictConfig) -> TrainConfig:
 
 def train(cfg: DictConfig) -> dict:
     """Run the training job in Hydra's output directory (the run directory)."""
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.types import RunMode
-
     from selfexp import interrupt
     from selfexp.memory import SizeTooBig
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
+    from selfexp.training.experiment import experiment_for
     from selfexp.training.intervention_hooks import InterventionError
-    from selfexp.training.runner import CurriculumRunner, RunConfigMismatch
-    from selfexp.training.transfer_runner import TransferRunner, TransferSourceError
+    from selfexp.training.resume import RunConfigMismatch
+    from selfexp.training.transfer_plan import TransferSourceError
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
-    hc = HydraConfig.get()
-    run_dir = Path(hc.runtime.output_dir)
-    group = None
-    if hc.mode == RunMode.MULTIRUN:
-        group = Path(hc.sweep.dir).name
-        if multiprocessing.parent_process() is not None:
-            # a launcher's worker process (hydra/launcher=local_cores: joblib's loky): the job ends with its
-            # launcher and never trains on as an orphan
-            interrupt.watch_parent()
+    run_dir, group = _placement()
     try:
         tc = to_train_config(cfg)
         # the first Ctrl-C stops at the end of the current collector batch, the second at once; once stopped,
         # the app only exits, and ignores further Ctrl-C
         with interrupt.stop_at_safe_points(then_exit=True):
-            runner = TransferRunner if tc.source is not None else CurriculumRunner
-            return runner(tc, run_dir, group=group, echo=log.info).run()
+            return experiment_for(tc, run_dir, group=group, echo=log.info).run()
     except SystemExit:
         discard(run_dir)
         raise
@@ -93,6 +82,23 @@ def train(cfg: DictConfig) -> dict:
         if interrupt.orphaned():
             interrupt.exit_orphan(130)
         raise SystemExit(130) from None
+
+
+def _placement() -> tuple[Path, str | None]:
+    """(the run directory, the dashboard group of a sweep's jobs); a launcher's worker watches its parent."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    from selfexp import interrupt
+
+    hc = HydraConfig.get()
+    if hc.mode != RunMode.MULTIRUN:
+        return Path(hc.runtime.output_dir), None
+    if multiprocessing.parent_process() is not None:
+        # a launcher's worker process (hydra/launcher=local_cores: joblib's loky): the job ends with its
+        # launcher and never trains on as an orphan
+        interrupt.watch_parent()
+    return Path(hc.runtime.output_dir), Path(hc.sweep.dir).name
 
 
 _USER_FIXABLE_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT)

@@ -93,8 +93,12 @@ class AttemptResult:
     success_history: list[tuple[int, float]] = field(default_factory=list)
 
 
+# an attempt's starting weights: (actor, critic) state dicts, None for fresh ones
+Weights = tuple[dict | None, dict | None]
+
+
 class PhaseTrainer:
-    """Trains phase attempts of one run (the runner owns one; its logger and echo are the run's)."""
+    """Trains phase attempts of one run (the experiment owns one; its logger and echo are the run's)."""
 
     def __init__(self, cfg: TrainConfig, spec: NetworkSpec, device: torch.device, echo=print):
         self.cfg = cfg
@@ -104,8 +108,10 @@ class PhaseTrainer:
         self.logger = None
         self._physics_threads_said: int | None = None
 
-    def train(self, phase: PlannedPhase, attempt: int, base_step: int = 0) -> AttemptResult:
-        """Train the phase's `attempt`-th attempt (`base_step`: the run's env steps before it), with the phase's
+    def train(
+        self, phase: PlannedPhase, attempt: int, base_step: int = 0, weights: Weights = (None, None)
+    ) -> AttemptResult:
+        """Train the phase's `attempt`-th attempt from `weights` (`base_step`: the run's env steps before it), with the phase's
         callbacks after the trainer's: the progress log, the success rate, the plateau stop (and verdict) and the
         thread sharing."""
         c = self.cfg
@@ -113,7 +119,7 @@ class PhaseTrainer:
         success = SuccessRate(c.plateau.window_episodes, self.logger)
         progress = ProgressLog(plateau.detector, self.logger)
         share = ShareCores(c.profile, c.network.width, self.echo)
-        run, tenv = self._start(PhaseRun(phase, attempt, base_step, max_steps=plateau.max_steps))
+        run, tenv = self._start(PhaseRun(phase, attempt, base_step, max_steps=plateau.max_steps), weights)
         reason, diverged = self._run(run, tenv, [progress, success, plateau, share, *phase.callbacks])
         status, reason = (rundir.FAILED, reason) if diverged else plateau.verdict(reason, success.rate)
         final = plateau.final_return()
@@ -133,8 +139,8 @@ class PhaseTrainer:
             success_history=success.history,
         )
 
-    def _start(self, run: PhaseRun) -> tuple[PhaseRun, Any]:
-        """Seed torch and numpy, build the env and the agent and load the incoming weights into `run`."""
+    def _start(self, run: PhaseRun, weights: Weights) -> tuple[PhaseRun, Any]:
+        """Seed torch and numpy, build the env and the agent and load the starting weights into `run`."""
         from torchrl.envs import RewardSum, TransformedEnv
 
         c, p, a, seed = self.cfg, self.cfg.profile, run.phase, run.seed
@@ -147,10 +153,11 @@ class PhaseTrainer:
             self.echo(f"selfexp: physics of {p.num_envs} worlds on {threads_text(k)}{awake}")
         tenv = TransformedEnv(env, RewardSum())
         agent: SACAgent = make_agent(c.network, c.sac, self.spec, env.action_spec, self.device)
-        if a.actor_in is not None:
-            agent.load_actor_state(a.actor_in)
-        if a.critic_in is not None:
-            agent.load_critic_state(a.critic_in)
+        actor, critic = weights
+        if actor is not None:
+            agent.load_actor_state(actor)
+        if critic is not None:
+            agent.load_critic_state(critic)
         run.agent, run.env = agent, env
         return run, tenv
 

@@ -1,28 +1,38 @@
-"""A phase as a run plans it, and the contract between the attempt's loop and its callbacks.
+"""A run as a plan of phases, and the contracts between the loops and their callbacks.
 
-`PlannedPhase` is what selfexp.training.runner (a curriculum's phases) and selfexp.training.transfer_runner (a
-transfer run's) plan and what selfexp.training.phase trains. The loop there collects a batch, puts it in the
-replay buffer, runs the SAC updates, makes its host checks and asks its callbacks whether to stop; everything
-else is a `PhaseCallback` (the pattern of BenchMARL's `Callback`), called in list order at its points with the
-attempt's `PhaseRun`: the progress log, the success rate, the thread sharing and the plateau stop
-(selfexp.training.callbacks), freezing and lesioning (selfexp.training.intervention_hooks)."""
+A run is a `RunPlan`: the list of its `PlannedPhase`s and the manifest blocks that say what it is, built by
+`curriculum_plan(cfg)` here or `selfexp.training.transfer_plan.transfer_plan(cfg, source, spec)`. One
+`selfexp.training.experiment.Experiment` runs any plan (lock, resume, retries, checkpoints, manifest records),
+and `selfexp.training.phase` trains each attempt. That loop collects a batch, puts it in the replay buffer, runs
+the SAC updates, makes its host checks and asks its callbacks whether to stop; everything else is a
+`PhaseCallback` (the pattern of BenchMARL's `Callback`), called in list order at its points with the attempt's
+`PhaseRun`: the progress log, the success rate, the thread sharing and the plateau stop
+(selfexp.training.callbacks), freezing and lesioning (selfexp.training.intervention_hooks). What happens between
+phases (the self monitor, Continual World's metrics) is a `RunCallback` of the experiment."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+from selfexp.seeds import phase_seed
 
 if TYPE_CHECKING:
     import torch
 
+    from selfexp.config import TrainConfig
     from selfexp.training.sac import SACAgent
+
+# a phase that starts from the run's incoming checkpoint: the attempt the previous phase kept (fresh weights
+# for the first); it is known only when that phase ends, so the plan names it and the experiment resolves it
+INCOMING = "incoming"
 
 
 @dataclass(frozen=True)
 class PlannedPhase:
-    """One phase of a run's plan (selfexp.training.runner plans a curriculum's, transfer_runner a transfer run's):
-    where it sits, its attempts' seeds, the weights they start from, what they run with, what ends them and what
-    they record beside the common keys."""
+    """One phase of a run's plan: where it sits, its attempts' seeds, the weights they start from, what they run
+    with, what ends them, what they record beside the common keys and whether the kept attempt carries on."""
 
     index: int
     cycle: int
@@ -30,13 +40,77 @@ class PlannedPhase:
     behavior: str
     # attempt k's seed (its env, collector, torch and reference episode); the phase takes at most len(seeds) attempts
     seeds: tuple[int, ...]
-    actor_in: dict | None = None  # the weights every attempt starts from (None: fresh)
-    critic_in: dict | None = None
+    # where every attempt's weights come from: None fresh, INCOMING the run's incoming checkpoint, or a
+    # checkpoint folder (a transfer's source); the critic too under sac.carry=actor_critic
+    start: str | Path | None = None
+    carries: bool = False  # the attempt the phase keeps becomes the run's incoming checkpoint
     callbacks: tuple[PhaseCallback, ...] = ()  # the phase's own (a freeze, a lesion), after the trainer's
     # a fixed budget of env steps (transfers): no plateau switching, passes unless the loss diverges
     budget: int | None = None
     meta: dict = field(default_factory=dict)  # extra meta.json keys of each attempt's checkpoint
     files: dict = field(default_factory=dict)  # extra JSON files of each attempt's checkpoint, by name
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """A run's phases in order and the manifest blocks that say what the run is."""
+
+    phases: tuple[PlannedPhase, ...]
+    curriculum: dict  # the manifest's curriculum block: name, behaviours, cycles, control, carry
+    extra: dict = field(default_factory=dict)  # keys a new run's manifest has beside the common ones
+
+    @property
+    def total(self) -> int:
+        return len(self.phases)
+
+    @property
+    def behaviors(self) -> list[str]:
+        return list(self.curriculum["behaviors"])
+
+
+def curriculum_plan(cfg: TrainConfig) -> RunPlan:
+    """The curriculum's behaviours cycle after cycle: each phase from the run's incoming checkpoint, plateau
+    switching with up to plateau.max_retries retries (one seed per attempt), the kept attempt carried on."""
+    c, behaviors = cfg, list(cfg.curriculum.behaviors)
+    phases = []
+    for index in range(c.profile.cycles * len(behaviors)):
+        cycle, position = divmod(index, len(behaviors))
+        seeds = tuple(
+            phase_seed(c.seed, cycle, position, attempt, c.seeding)
+            for attempt in range(c.plateau.max_retries + 1)
+        )
+        phases.append(
+            PlannedPhase(index, cycle, position, behaviors[position], seeds, start=INCOMING, carries=True)
+        )
+    curriculum = {
+        "name": c.curriculum.name,
+        "behaviors": behaviors,
+        "cycles": c.profile.cycles,
+        "control": c.curriculum.is_control,
+        "carry": c.sac.carry,
+    }
+    return RunPlan(tuple(phases), curriculum)
+
+
+class RunCallback:
+    """One concern of a whole run, between its phases (the self monitor, Continual World's metrics); the
+    experiment calls each in list order, and the base class does nothing at each point."""
+
+    def on_start(self, experiment: Any, manifest: dict) -> None:
+        """Before the first phase this command trains, with the run's logger made: `experiment` is the
+        selfexp.training.experiment.Experiment (its cfg, run_dir, logger and echo)."""
+
+    def after_phase(self, manifest: dict) -> None:
+        """After each phase's record is written."""
+
+    def on_phases_done(self, manifest: dict) -> None:
+        """When the last phase is done, before the run is marked finished (wait here for queued work)."""
+
+    def on_finished(self, manifest: dict) -> None:
+        """After the run is marked finished and its summary written."""
+
+    def close(self, wait: bool) -> None:
+        """Always, last; wait=False after an error or a Ctrl-C (drop what is queued)."""
 
 
 @dataclass
