@@ -11,6 +11,7 @@ from selfexp import rundir
 from selfexp.config import TrainConfig
 from selfexp.envs import deterministic_rollout
 from selfexp.policy import NetworkSpec, PolicyNet
+from selfexp.records import AttemptRecord, PhaseRecord
 from selfexp.training.env import make_train_env
 from selfexp.training.phase import AttemptResult
 from selfexp.training.plan import PlannedPhase
@@ -78,22 +79,15 @@ def attempt_meta(
     }
 
 
-def attempt_entry(attempt: int, seed: int, result: AttemptResult, checkpoint: str) -> dict:
+def attempt_entry(attempt: int, seed: int, result: AttemptResult, checkpoint: str) -> AttemptRecord:
     """The attempt's record in the manifest (the pending phase's `attempts`, then the phase's)."""
-    return {
-        "attempt": attempt,
-        "seed": seed,
-        "status": result.status,
-        "reason": result.reason,
-        "checkpoint": checkpoint,
-        "env_steps": result.env_steps,
-        "final_return": result.final_return,
-    }
+    extra = {"reason": result.reason, "env_steps": result.env_steps, "final_return": result.final_return}
+    return AttemptRecord(attempt=attempt, status=result.status, checkpoint=checkpoint, seed=seed, extra=extra)
 
 
-def phase_entry(phase: PlannedPhase, attempts: list[dict], on_fail: str) -> dict:
+def phase_entry(phase: PlannedPhase, attempts: list[dict], on_fail: str) -> PhaseRecord:
     """The phase's record in the manifest: the attempt it keeps (the last, when it passed or plateau.on_fail is
-    accept) or none (reverted to its incoming weights)."""
+    accept) or none (reverted to its incoming weights). `attempts`: the pending phase's, as the manifest has them."""
     last = attempts[-1]
     if last["status"] == rundir.SUCCESS:
         status, outcome, checkpoint = rundir.SUCCESS, "success", last["checkpoint"]
@@ -101,14 +95,14 @@ def phase_entry(phase: PlannedPhase, attempts: list[dict], on_fail: str) -> dict
         status, outcome, checkpoint = rundir.FAILED, rundir.ACCEPTED_FAILED, last["checkpoint"]
     else:
         status, outcome, checkpoint = rundir.FAILED, "reverted", None
-    return {
-        "index": phase.index,
-        "cycle": phase.cycle,
-        "behavior": phase.behavior,
-        "status": status,
-        "outcome": outcome,
-        "checkpoint": checkpoint,
-        "attempts": attempts,
-        "final_return": last["final_return"],
-        "env_steps": sum(a["env_steps"] for a in attempts),
-    }
+    where = f"phase {phase.index} attempt"
+    return PhaseRecord(
+        index=phase.index,
+        cycle=phase.cycle,
+        behavior=phase.behavior,
+        status=status,
+        checkpoint=checkpoint,
+        attempts=tuple(AttemptRecord.from_dict(a, where) for a in attempts),
+        outcome=outcome,
+        extra={"final_return": last["final_return"], "env_steps": sum(a["env_steps"] for a in attempts)},
+    )

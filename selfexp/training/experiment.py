@@ -245,7 +245,7 @@ class Experiment:
             files=phase.files,
         )
         seconds["time/checkpoint_s"] = time.perf_counter() - clock
-        pending["attempts"].append(attempt_entry(attempt, seed, result, rel))
+        pending["attempts"].append(attempt_entry(attempt, seed, result, rel).to_dict())
         manifest["total_env_steps"] += result.env_steps
         manifest["pending"] = pending
         rundir.write_manifest(self.run_dir, manifest)
@@ -257,18 +257,18 @@ class Experiment:
     def _end_phase(self, manifest: dict, pending: dict, phase: PlannedPhase) -> None:
         """The phase's record in the manifest: the attempt it keeps (or none), and the run moves on."""
         record = phase_entry(phase, pending["attempts"], self.cfg.plateau.on_fail)
-        if phase.carries and record["checkpoint"] is not None:
-            manifest["incoming"] = record["checkpoint"]  # the next phase's incoming weights
-        manifest["phases"].append(record)
+        if phase.carries and record.checkpoint is not None:
+            manifest["incoming"] = record.checkpoint  # the next phase's incoming weights
+        manifest["phases"].append(record.to_dict())
         manifest["pending"] = None
         manifest["next_phase"] = phase.index + 1
         rundir.write_manifest(self.run_dir, manifest)
         self._log(
-            {"phase/index": phase.index, "phase/success": float(record["status"] == rundir.SUCCESS)}, manifest
+            {"phase/index": phase.index, "phase/success": float(record.status == rundir.SUCCESS)}, manifest
         )
         self.echo(
-            f"selfexp: phase {phase.index} (cycle {phase.cycle}, {phase.behavior}) {record['outcome']} after "
-            f"{len(pending['attempts'])} attempt(s), return {record['final_return']:.1f}"
+            f"selfexp: phase {phase.index} (cycle {phase.cycle}, {phase.behavior}) {record.outcome} after "
+            f"{len(pending['attempts'])} attempt(s), return {record.extra['final_return']:.1f}"
         )
 
     def _log(self, metrics: dict, manifest: dict) -> None:
