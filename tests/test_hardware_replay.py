@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import os
+import signal
+
 import numpy as np
 import pytest
 from hardware_fixtures import calibration, expected_counts, sine_tape
 
 from selfexp.hardware.bus import SimulatedBus
 from selfexp.hardware.config import FeedbackConfig, OnViolation, SafetyConfig
+from selfexp.hardware.errors import BusError
 from selfexp.hardware.protocol import BROADCAST_ID, Command, Packet
-from selfexp.hardware.replay import StreamOptions, plan, stream
+from selfexp.hardware.replay import StreamOptions, plan, stream, summary
 from selfexp.hardware.sim import ServoChain
+from selfexp.hardware.stopping import DeferredStop
 
 CAL = calibration()
 SAFETY = SafetyConfig(max_step_counts=40)
@@ -161,6 +166,47 @@ def test_unexpected_error_still_ends_with_torque_off():
     with pytest.raises(RuntimeError, match="boom"):
         play(chain, bus=InterruptingBus(chain, RuntimeError("boom"), after=5))
     assert_torque_off_last(chain.packets())
+
+
+def test_a_stop_asked_before_the_start_moves_nothing_and_unloads():
+    """A SIGTERM that arrived before stream() began (while the app opened the port): no move, torque off."""
+    chain = make_chain()
+    with DeferredStop() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        counts, _ = plan(sine_tape(), CAL, SAFETY)
+        result = stream(
+            SimulatedBus(chain), CAL, counts, FAST, SAFETY, FeedbackConfig(), log=lambda s: None, stop=stop
+        )
+    assert not result.completed and result.reason == "stopped by SIGTERM"
+    assert result.commands_sent == 0 and not chain.packets(Command.MOVE_TIME_WAIT_WRITE)
+    assert result.torque_off
+    assert_torque_off_last(chain.packets())
+
+
+def test_a_frame_the_guard_refuses_mid_tape_stops_with_torque_off():
+    """Counts that bypass the plan's check (a jump past the step bound at frame 30) are refused as they are sent."""
+    chain = make_chain()
+    counts, _ = plan(sine_tape(frames=100), CAL, SAFETY)
+    counts[30:] = np.clip(counts[30:] + 150, *CAL.window)
+    result = stream(SimulatedBus(chain), CAL, counts, FAST, SAFETY, FeedbackConfig(), log=lambda s: None)
+    assert not result.completed and result.torque_off
+    assert result.reason.startswith("servo 1 (a_hip): command") and result.reason.endswith(
+        "more than 40; not sent"
+    )
+    assert result.frames_sent == 30
+    assert_torque_off_last(chain.packets())
+
+
+class TorqueOffFails(SimulatedBus):
+    def torque_off(self, servo_ids):
+        raise BusError("servo 4: no reply")
+
+
+def test_a_failed_torque_off_is_reported_as_such():
+    chain = make_chain()
+    _, result = play(chain, bus=TorqueOffFails(chain))
+    assert not result.torque_off and result.reason == "torque off failed: servo 4: no reply"
+    assert "TORQUE OFF FAILED" in summary(result, CAL)
 
 
 def test_clamped_plan_plays_inside_the_limits():

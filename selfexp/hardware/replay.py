@@ -124,6 +124,110 @@ def check_servos(bus: ServoBus, calibration: Calibration, safety: SafetyConfig, 
     return positions
 
 
+class _Player:
+    """One playback's steps on the bus: check and arm, send paced frames, confirm them; `result` records it all."""
+
+    def __init__(
+        self,
+        bus: ServoBus,
+        calibration: Calibration,
+        options: StreamOptions,
+        feedback: FeedbackConfig,
+        stop: DeferredStop,
+        result: ReplayResult,
+    ):
+        self.bus, self.calibration, self.options, self.feedback = bus, calibration, options, feedback
+        self.stop, self.result = stop, result
+        self.ids = calibration.ids
+        self.cpr = {s.id: s.counts_per_rad for s in calibration.servos}
+        self.guard: SafetyGuard | None = None
+
+    def prepare(self, counts: np.ndarray, safety: SafetyConfig, log) -> np.ndarray:
+        """Check every servo, arm the safety guard at the read positions and plan the ramp (nothing moves yet);
+        returns every frame to send: the ramp, then the tape."""
+        start = check_servos(self.bus, self.calibration, safety, log)
+        self.guard = SafetyGuard(self.calibration, safety.max_step_counts, start)
+        ramp_frames = ramp(
+            np.array([start[i] for i in self.ids]),
+            counts[0],
+            self.options.rate_hz,
+            self.options.ramp_s,
+            safety.max_step_counts,
+        )
+        self.result.ramp_frames = len(ramp_frames)
+        log(
+            f"ramp: {len(ramp_frames)} frames to the first pose; then {len(counts)} frames at {self.options.rate_hz:g} Hz"
+        )
+        return np.concatenate([ramp_frames, counts]) if len(ramp_frames) else counts
+
+    def play(self, frames: np.ndarray, live: LiveLine) -> None:
+        """Send the frames at the stream's rate until the last one or a requested stop."""
+        result, options, feedback, stop = self.result, self.options, self.feedback, self.stop
+        period = 1.0 / options.rate_hz
+        t_first = None
+        next_t = time.perf_counter()
+        for k, frame in enumerate(frames):
+            tape_k = k - result.ramp_frames
+            now = time.perf_counter()
+            if next_t > now:
+                stop.sleep(next_t - now)
+            if stop.requested:
+                break
+            monitor = feedback.monitor_every > 0 and tape_k > 0 and tape_k % feedback.monitor_every == 0
+            if monitor and not options.wait_feedback:
+                self.note(*self.read_error())
+            t_sent = time.perf_counter()
+            self.send(frame)
+            if options.wait_feedback:
+                self.settle()
+            next_t += period
+            if time.perf_counter() > next_t:
+                next_t = time.perf_counter()  # late: go on from now rather than burst to catch up
+            if tape_k < 0:
+                live.update(f"ramp {k + 1}/{result.ramp_frames}")
+                continue
+            result.frames_sent = tape_k + 1
+            if t_first is None:
+                t_first = t_sent
+            elapsed = t_sent - t_first
+            result.seconds = elapsed
+            result.rate_hz = tape_k / elapsed if elapsed > 0 else 0.0
+            live.update(_status(result, self.cpr))
+
+    def read_error(self) -> tuple[int, int]:
+        """The tracking error: how far the worst servo is from its latest command, and which servo it is."""
+        pos = self.bus.read_positions(self.ids)
+        errors = {i: abs(pos[i] - self.guard.last[i]) for i in self.ids}
+        worst = max(errors, key=errors.__getitem__)
+        return errors[worst], worst
+
+    def note(self, error: int, servo_id: int) -> None:
+        result = self.result
+        if result.worst_error_counts is None or error > result.worst_error_counts:
+            result.worst_error_counts, result.worst_error_servo = error, servo_id
+
+    def send(self, frame: np.ndarray) -> None:
+        """One frame through the safety guard (which refuses or clamps it) to the bus."""
+        targets = self.guard.check({i: int(c) for i, c in zip(self.ids, frame, strict=True)})
+        if self.options.sync:
+            self.bus.sync_move(targets, self.options.move_time_ms)
+        else:
+            for i, c in targets.items():
+                self.bus.move(i, c, self.options.move_time_ms)
+        self.result.commands_sent += 1
+
+    def settle(self) -> None:
+        """Wait (up to feedback.timeout_s, or a requested stop) until every servo is within tolerance."""
+        deadline = time.monotonic() + self.feedback.timeout_s
+        error = self.read_error()
+        while error[0] > self.feedback.tolerance_counts and not self.stop.requested:
+            if time.monotonic() > deadline:
+                self.result.feedback_timeouts += 1
+                break
+            error = self.read_error()
+        self.note(*error)
+
+
 def stream(
     bus: ServoBus,
     calibration: Calibration,
@@ -144,89 +248,16 @@ def stream(
     if stop is None:
         with DeferredStop() as own:
             return stream(bus, calibration, counts, options, safety, feedback, log=log, live=live, stop=own)
-    ids = calibration.ids
-    cpr = {s.id: s.counts_per_rad for s in calibration.servos}
     live = live or LiveLine(enabled=False)
     result = ReplayResult(total_frames=len(counts))
-    period = 1.0 / options.rate_hz
-    t_first = None
-
-    def read_error() -> tuple[int, int]:
-        # tracking error: how far each servo is from its latest command
-        pos = bus.read_positions(ids)
-        errors = {i: abs(pos[i] - guard.last[i]) for i in ids}
-        worst = max(errors, key=errors.__getitem__)
-        return errors[worst], worst
-
-    def note(error: int, servo_id: int) -> None:
-        if result.worst_error_counts is None or error > result.worst_error_counts:
-            result.worst_error_counts, result.worst_error_servo = error, servo_id
-
-    def send(frame: np.ndarray) -> None:
-        targets = guard.check({i: int(c) for i, c in zip(ids, frame, strict=True)})
-        if options.sync:
-            bus.sync_move(targets, options.move_time_ms)
-        else:
-            for i, c in targets.items():
-                bus.move(i, c, options.move_time_ms)
-        result.commands_sent += 1
-
-    def settle() -> None:
-        deadline = time.monotonic() + feedback.timeout_s
-        error = read_error()
-        while error[0] > feedback.tolerance_counts and not stop.requested:
-            if time.monotonic() > deadline:
-                result.feedback_timeouts += 1
-                break
-            error = read_error()
-        note(*error)
-
+    player = _Player(bus, calibration, options, feedback, stop, result)
+    # from the first read of the bus on, every exit (the end, a stop, a refusal, any exception) passes `finally`
     try:
         if stop.requested:
             raise KeyboardInterrupt  # asked to stop before anything moved
-        start = check_servos(bus, calibration, safety, log)
-        guard = SafetyGuard(calibration, safety.max_step_counts, start)
-        ramp_frames = ramp(
-            np.array([start[i] for i in ids]),
-            counts[0],
-            options.rate_hz,
-            options.ramp_s,
-            safety.max_step_counts,
-        )
-        result.ramp_frames = len(ramp_frames)
-        log(
-            f"ramp: {len(ramp_frames)} frames to the first pose; then {len(counts)} frames at {options.rate_hz:g} Hz"
-        )
-        bus.set_torque(ids, True)
-        frames = np.concatenate([ramp_frames, counts]) if len(ramp_frames) else counts
-        next_t = time.perf_counter()
-        for k, frame in enumerate(frames):
-            tape_k = k - len(ramp_frames)
-            now = time.perf_counter()
-            if next_t > now:
-                stop.sleep(next_t - now)
-            if stop.requested:
-                break
-            monitor = feedback.monitor_every > 0 and tape_k > 0 and tape_k % feedback.monitor_every == 0
-            if monitor and not options.wait_feedback:
-                note(*read_error())
-            t_sent = time.perf_counter()
-            send(frame)
-            if options.wait_feedback:
-                settle()
-            next_t += period
-            if time.perf_counter() > next_t:
-                next_t = time.perf_counter()  # late: go on from now rather than burst to catch up
-            if tape_k < 0:
-                live.update(f"ramp {k + 1}/{len(ramp_frames)}")
-                continue
-            result.frames_sent = tape_k + 1
-            if t_first is None:
-                t_first = t_sent
-            elapsed = t_sent - t_first
-            result.seconds = elapsed
-            result.rate_hz = tape_k / elapsed if elapsed > 0 else 0.0
-            live.update(_status(result, cpr))
+        frames = player.prepare(counts, safety, log)
+        bus.set_torque(player.ids, True)
+        player.play(frames, live)
         result.completed = not stop.requested
         result.reason = stop.reason
     except KeyboardInterrupt:
@@ -235,11 +266,11 @@ def stream(
         result.reason = str(exc)
     finally:
         try:
-            bus.torque_off(ids)
+            bus.torque_off(player.ids)
             result.torque_off = True
         except BusError as exc:
             result.reason = "; ".join(filter(None, [result.reason, f"torque off failed: {exc}"]))
-        live.update(_status(result, cpr), final=True)
+        live.update(_status(result, player.cpr), final=True)
     return result
 
 
