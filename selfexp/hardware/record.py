@@ -223,26 +223,54 @@ def record(
     """Roll out a checkpoint, write its tape, and check it as play will (calibration windows, step bound).
 
     `calibration` and `safety` are the ones the tape will be played with (empty: play's default calibration).
+    Everything that can refuse the job (the source, its joints, the calibration, the tape's folder) is checked
+    before the rollout.
     """
     safety = safety or SafetyConfig()
     checkpoint, manifest = find_checkpoint(cfg.source, cfg.phase)
+    joint_names = hardware_joints(checkpoint, manifest, cfg.hardware_robot, log)
+    cal: Calibration = load_calibration(calibration or bundled_calibration_path())
+    cal.column_order(joint_names)  # the tape's joints must be the calibration's, as play requires
+    path = Path(out) if out else default_tape_path(checkpoint)
+    writable_or_error(path, default=not out)
+    tape, excursions, report = recorded_tape(cfg, checkpoint, manifest, cal, safety, rollout, log)
+    write_tape(path, tape)
+    log_checks(path, tape, excursions, report, cfg.hardware_robot, cal, calibration, log)
+    return path, tape, excursions, report
+
+
+def hardware_joints(
+    checkpoint: rundir.Checkpoint, manifest: rundir.RunManifest, hardware_robot: str, log
+) -> tuple[str, ...]:
+    """The recorded robot's joints (the tape's columns), refused unless the hardware robot has every one; says
+    when the run is still being trained (its finished checkpoints are recorded)."""
     writer = runlock.active_writer(checkpoint.run)
     if writer:
         log(
             f"{checkpoint.run} is still being written ({writer}); recording {checkpoint.name}, finished so far"
         )
     joint_names = tuple(manifest.robot["joint_names"])
-    hw_joints = robot_assets.constants(cfg.hardware_robot).JOINT_NAMES
+    hw_joints = robot_assets.constants(hardware_robot).JOINT_NAMES
     missing = [j for j in joint_names if j not in hw_joints]
     if missing:
         raise RecordError(
             f"{checkpoint.path}: robot {manifest.robot['name']!r} has joints with no counterpart on "
-            f"{cfg.hardware_robot}: {', '.join(missing)}"
+            f"{hardware_robot}: {', '.join(missing)}"
         )
-    cal: Calibration = load_calibration(calibration or bundled_calibration_path())
-    cal.column_order(joint_names)  # the tape's joints must be the calibration's, as play requires
-    path = Path(out) if out else default_tape_path(checkpoint)
-    writable_or_error(path, default=not out)
+    return joint_names
+
+
+def recorded_tape(
+    cfg: RecordConfig,
+    checkpoint: rundir.Checkpoint,
+    manifest: rundir.RunManifest,
+    cal: Calibration,
+    safety: SafetyConfig,
+    rollout: Rollout,
+    log,
+) -> tuple[Tape, list[RangeExcursion], PreflightReport]:
+    """The checkpoint's rollout in the env it was trained in, as a tape whose meta records the hardware range
+    excursions and play's pre-flight check with `cal` and `safety`."""
     env_settings = rollout_env(checkpoint, manifest)
     log(
         f"recording {checkpoint.path} ({checkpoint.behavior}, cycle {checkpoint.cycle}): {cfg.steps} steps, "
@@ -260,7 +288,7 @@ def record(
         seed=cfg.seed,
         env=env_settings.describe(),
     )
-    tape, cut = tape_from_rollout(data, dt, joint_names, meta)
+    tape, cut = tape_from_rollout(data, dt, tuple(manifest.robot["joint_names"]), meta)
     if cut is not None:
         log(f"the episode ended at step {cut}: the tape keeps its first {cut} frames")
     excursions = range_excursions(tape, cfg.hardware_robot)
@@ -268,21 +296,40 @@ def record(
     _, report = plan(tape, cal, safety)
     tape.meta["calibration"] = cal.source
     tape.meta["preflight"] = report.lines()
+    return tape, excursions, report
+
+
+def write_tape(path: Path, tape: Tape) -> None:
+    """Save the tape (atomically, tape.save_tape); a full disk or an unwritable path is one RecordError line."""
     try:
         save_tape(path, tape)
     except DiskFull as exc:
         raise RecordError(f"{exc}; no tape was written: free some space and rerun the same command") from None
     except OSError as exc:
         raise RecordError(f"{path}: cannot write the tape ({exc.strerror or exc})") from None
+
+
+def log_checks(
+    path: Path,
+    tape: Tape,
+    excursions: list[RangeExcursion],
+    report: PreflightReport,
+    hardware_robot: str,
+    cal: Calibration,
+    calibration: str,
+    log,
+) -> None:
+    """Say what was written, which joints leave the hardware's ranges, and whether play would play it."""
     log(
-        f"wrote {path}: {tape.num_frames} frames x {len(joint_names)} joints, dt {dt:.4f} s ({tape.duration_s:.1f} s)"
+        f"wrote {path}: {tape.num_frames} frames x {len(tape.joint_names)} joints, dt {tape.dt:.4f} s "
+        f"({tape.duration_s:.1f} s)"
     )
     if excursions:
-        log(f"{len(excursions)} joints leave {cfg.hardware_robot}'s ranges:")
+        log(f"{len(excursions)} joints leave {hardware_robot}'s ranges:")
         for e in excursions:
             log(f"  {e}")
     else:
-        log(f"every joint stays inside {cfg.hardware_robot}'s ranges")
+        log(f"every joint stays inside {hardware_robot}'s ranges")
     for line in report.lines():
         log(f"  {line}")
     if report.ok:
@@ -301,4 +348,3 @@ def record(
             "violation(s) (listed above); record another checkpoint, use another calibration, or play with "
             "safety.on_violation=clamp"
         )
-    return path, tape, excursions, report
