@@ -138,17 +138,20 @@ def test_record_mode_writes_a_tape_from_an_old_checkpoint(tmp_path):
     assert any(line.startswith(f"wrote {path}") for line in lines)
 
 
-def _runner(run: Path, lines: list[str]):
+def _runner(run: Path, lines: list[str], *overrides: str):
+    """The training app's runner for `run`, with the config composed as launch/train.py composes it."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
     from selfexp.training.runner import CurriculumRunner
+    from selfexp.training.transfer_runner import TransferRunner
 
     register_configs()
     with initialize_config_dir(str(CONF), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose("train", overrides=list(TRAINED_WITH)))
-    return CurriculumRunner(cfg, run, echo=lines.append)
+        cfg = OmegaConf.to_object(compose("train", overrides=[*TRAINED_WITH, *overrides]))
+    runner = TransferRunner if cfg.source is not None else CurriculumRunner
+    return runner(cfg, run, echo=lines.append)
 
 
 def test_an_old_killed_run_resumes_and_finishes(tmp_path):
@@ -178,3 +181,16 @@ def test_an_old_finished_run_says_it_is_finished(tmp_path):
     _runner(run, lines).run()
     assert f"selfexp: run already finished (6 phases): {run}" in lines
     assert (run / rundir.MANIFEST).read_bytes() == manifest and _digests(run) == _digests(OLD / "smoke")
+
+
+def test_an_old_finished_transfer_run_says_it_is_finished(tmp_path, monkeypatch):
+    for name in ("smoke", "freeze_self"):
+        shutil.copytree(OLD / name, tmp_path / name)
+    monkeypatch.chdir(tmp_path)  # the transfer names its source relatively, as it was launched
+    run = tmp_path / "freeze_self"
+    manifest = (run / rundir.MANIFEST).read_bytes()
+    lines: list[str] = []
+    transfer = ("+experiment=freeze", "intervention=freeze_self", "source=smoke", "transfer.targets=[walk]")
+    _runner(run, lines, *transfer, "transfer.min_source_cycle=1").run()
+    assert f"selfexp: run already finished (3 phases): {run}" in lines
+    assert (run / rundir.MANIFEST).read_bytes() == manifest and _digests(run) == _digests(OLD / "freeze_self")
