@@ -139,19 +139,17 @@ def test_record_mode_writes_a_tape_from_an_old_checkpoint(tmp_path):
 
 
 def _runner(run: Path, lines: list[str], *overrides: str):
-    """The training app's runner for `run`, with the config composed as launch/train.py composes it."""
+    """The training app's experiment for `run`, with the config composed as launch/train.py composes it."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from selfexp.config import register_configs
-    from selfexp.training.runner import CurriculumRunner
-    from selfexp.training.transfer_runner import TransferRunner
+    from selfexp.training.experiment import experiment_for
 
     register_configs()
     with initialize_config_dir(str(CONF), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("train", overrides=[*TRAINED_WITH, *overrides]))
-    runner = TransferRunner if cfg.source is not None else CurriculumRunner
-    return runner(cfg, run, echo=lines.append)
+    return experiment_for(cfg, run, echo=lines.append)
 
 
 def test_an_old_killed_run_resumes_and_finishes(tmp_path):
