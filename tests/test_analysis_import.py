@@ -31,7 +31,8 @@ from torch.nn import functional as F
 from selfexp import rundir
 from selfexp.analysis.app import STATS_FILE, run_analysis
 from selfexp.analysis.config import AnalysisConfig, RolloutConfig
-from selfexp.analysis.importers import build_policy, curriculum_name, default_cycles, import_runs, load_states
+from selfexp.analysis.imported_policy import build_policy
+from selfexp.analysis.importers import curriculum_name, default_cycles, import_runs, load_states
 from selfexp.dashboard import LoggerConfig
 from selfexp.policy import NetworkSpec
 from selfexp.subnet.errors import AnalysisError
