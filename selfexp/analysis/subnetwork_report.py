@@ -8,10 +8,14 @@ import math
 import yaml
 
 from selfexp import continual_world
-from selfexp.analysis import figures as F
 from selfexp.analysis import importers
 from selfexp.analysis import robustness as R
 from selfexp.analysis.comparison import table_rows
+from selfexp.analysis.figures.conditions import fig_comparison, fig_comparison_delta
+from selfexp.analysis.figures.cycles import fig_change_heatmaps, fig_cycles
+from selfexp.analysis.figures.style import to_png
+from selfexp.analysis.figures.subnetworks import fig_alluvial, fig_coactivation, fig_overlay
+from selfexp.analysis.figures.tau import fig_tau_delta, fig_tau_sizes
 from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
 from selfexp.subnet.rows import display_orders
 from selfexp.subnet.runs import CONTINUAL, CONTROL
@@ -119,24 +123,24 @@ def render_figures(
     """Draw every figure of the job to PNG bytes (nothing is written yet); the comparison comes first."""
     orders = display_orders(structure, labels, tau)
     figs = {
-        "comparison_cycles": F.fig_comparison(
+        "comparison_cycles": fig_comparison(
             structure, ckpt_rows, trans_rows, comparison["conditions"], min_source_cycle
         ),
-        "comparison_delta": F.fig_comparison_delta(comparison),
-        "fig2_alluvial": F.fig_alluvial(structure, labels, min_source_cycle),
-        "fig3_coactivation": F.fig_coactivation(structure, labels, orders, min_source_cycle),
-        "fig4_cycles": F.fig_cycles(structure, ckpt_rows, min_source_cycle),
-        "fig5_change": F.fig_change_heatmaps(structure, trans_rows),
-        "overlay": F.fig_overlay(structure, labels, orders, min_source_cycle),
+        "comparison_delta": fig_comparison_delta(comparison),
+        "fig2_alluvial": fig_alluvial(structure, labels, min_source_cycle),
+        "fig3_coactivation": fig_coactivation(structure, labels, orders, min_source_cycle),
+        "fig4_cycles": fig_cycles(structure, ckpt_rows, min_source_cycle),
+        "fig5_change": fig_change_heatmaps(structure, trans_rows),
+        "overlay": fig_overlay(structure, labels, orders, min_source_cycle),
     }
     if sweep:
-        figs["s1_tau_sizes"] = F.fig_tau_sizes(tau_rows)
-        figs["s2_tau_delta"] = F.fig_tau_delta(tau_rows)
+        figs["s1_tau_sizes"] = fig_tau_sizes(tau_rows)
+        figs["s2_tau_delta"] = fig_tau_delta(tau_rows)
     return [
         FigureEntry(
             name,
             f"{CAPTIONS[name]} τ = {tau:g}." if not name.startswith("s") else CAPTIONS[name],
-            F.to_png(fig),
+            to_png(fig),
         )
         for name, fig in figs.items()
     ]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from selfexp.analysis import figures as F
+from selfexp.analysis.figures.style import to_png
+from selfexp.analysis.figures.tau import fig_tau_delta, fig_tau_sizes
 from selfexp.analysis.report import FigureEntry, build_report, html_table
 from selfexp.analysis.tables import csv_bytes
 from selfexp.io import atomic_write_bytes, read_json
@@ -40,12 +41,12 @@ def write_tau_sweep(sweep_dir: Path) -> list[Path]:
         out = Path(sweep_dir) / SWEEP_DIR / variant
         figs = [
             FigureEntry(
-                "s1_tau_sizes", "Self and task sizes against tau (paper S1).", F.to_png(F.fig_tau_sizes(rows))
+                "s1_tau_sizes", "Self and task sizes against tau (paper S1).", to_png(fig_tau_sizes(rows))
             ),
             FigureEntry(
                 "s2_tau_delta",
                 "Mean Δ against tau, 95% normal band (paper S2).",
-                F.to_png(F.fig_tau_delta(rows)),
+                to_png(fig_tau_delta(rows)),
             ),
         ]
         rows = sorted(rows, key=lambda r: (r["tau"], r["condition"], r["layer"]))

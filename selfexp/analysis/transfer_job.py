@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from selfexp.analysis import figures as F
 from selfexp.analysis.config import AnalysisConfig
+from selfexp.analysis.figures.style import to_png
+from selfexp.analysis.figures.transfers import fig_advantage, fig_transfer_curves
 from selfexp.analysis.outputs import JobOutputs
 from selfexp.analysis.report import FigureEntry, build_report, html_table, verdict_list
 from selfexp.analysis.tables import csv_bytes, jsonable
@@ -85,7 +86,7 @@ def transfer_figures(
             f"Paired learning curves per transition ({family}): faint = one transfer, bold = mean over "
             "transfers, returns normalised per transition as (r − P1)/(P99 − P1) over all of its transfers "
             "(display only); dotted lines = the evaluation window.",
-            F.to_png(F.fig_transfer_curves(curves, [w * transfers[0].budget for w in cfg.transfer.window])),
+            to_png(fig_transfer_curves(curves, [w * transfers[0].budget for w in cfg.transfer.window])),
         )
         for family, curves in normalised_curves(transfers, cfg.transfer.window).items()
     ]
@@ -95,7 +96,7 @@ def transfer_figures(
             f"{c['primary']} vs {c['reference']}: each pair's metric (dots; + = {c['primary']} better) per "
             f"transition and pooled, with the mean and its {100 * (1 - 2 * cfg.transfer.alpha):g}% bootstrap CI; "
             "ties and unreached levels are left out.",
-            F.to_png(F.fig_advantage([r for r in rows if r["comparison"] == name], c["metrics"], METRICS)),
+            to_png(fig_advantage([r for r in rows if r["comparison"] == name], c["metrics"], METRICS)),
         )
         for name, c in stats.items()
     ]
