@@ -251,9 +251,6 @@ def analyse(
         html = report_html(
             cfg, stats, structure, runs, t.main, t.tau_rows, figures, config_yaml, timer, robust
         )
-    tables = {CHECKPOINT_TABLE: t.ckpt_rows, TRANSITION_TABLE: t.trans_rows, TAU_TABLE: t.tau_rows}
-    if cfg.robustness:
-        tables[R.ROBUSTNESS_TABLE] = robust
     return JobOutputs(
         name=f"analysis__{stats['robot']}__tau{cfg.tau:g}",
         tags=["analysis", cfg.variant.name, stats["robot"]],
@@ -261,18 +258,30 @@ def analyse(
         stats=stats,
         stats_file=STATS_FILE,
         report_html=html,
-        files={name: csv_bytes(rows) for name, rows in tables.items()},
+        files=table_files(cfg, t, robust),
         figures=figures,
         series=tau_series(stats, t.tau_rows),
         summary=dashboard_summary(stats, t.main),
         tables=dashboard_tables(stats, t.main),
-        verdicts=[terminal_summary(comparison), *R.summary_lines(robust)]
-        + [
-            f"{label}: {line}"
-            for label, ft in (forward or {}).items()
-            for line in continual_world.forward_transfer_lines(ft)
-        ],
+        verdicts=verdict_lines(comparison, robust, forward),
     )
+
+
+def table_files(cfg: AnalysisConfig, t: TauTables, robust: list[dict]) -> dict[str, bytes]:
+    """The job's csv tables: every τ's checkpoint and transition rows, the τ summary and the robustness table."""
+    tables = {CHECKPOINT_TABLE: t.ckpt_rows, TRANSITION_TABLE: t.trans_rows, TAU_TABLE: t.tau_rows}
+    if cfg.robustness:
+        tables[R.ROBUSTNESS_TABLE] = robust
+    return {name: csv_bytes(rows) for name, rows in tables.items()}
+
+
+def verdict_lines(comparison: dict, robust: list[dict], forward: dict | None) -> list[str]:
+    """The terminal's verdicts: continual against the controls, the robustness counts, the forward transfer."""
+    return [terminal_summary(comparison), *R.summary_lines(robust)] + [
+        f"{label}: {line}"
+        for label, ft in (forward or {}).items()
+        for line in continual_world.forward_transfer_lines(ft)
+    ]
 
 
 # ------------------------------------------------------------------------------------------ the dashboard's values
