@@ -165,9 +165,28 @@ def paired_statistics(
     """
     x = np.asarray(d, dtype=float).ravel()
     x = x[np.isfinite(x)]
+    out = _paired_summary(x, confidence)
+    n = out["n"]
+    if n < 2:
+        return out
+    out["se"] = out["sd"] / math.sqrt(n)
+    spread = out["sd"] > 0
+    if spread:
+        out["cohen_dz"] = out["mean"] / out["sd"]
+        t = sps.ttest_1samp(x, 0.0, alternative="greater")
+        out["t"], out["t_p"] = float(t.statistic), float(t.pvalue)
+    if resamples:
+        out |= _bootstrap_mean(x, out["mean"], spread, seed=seed, resamples=resamples, confidence=confidence)
+    if out["n_positive"] + out["n_negative"]:
+        out |= _wilcoxon(x)
+    return out
+
+
+def _paired_summary(x: np.ndarray, confidence: float) -> dict[str, float]:
+    """Every key of paired_statistics' record: the counts, mean, median, sd and sign test; NaN for the rest."""
     n = int(x.size)
     n_pos, n_neg = int((x > 0).sum()), int((x < 0).sum())
-    out = {
+    return {
         "n": n,
         "n_positive": n_pos,
         "n_negative": n_neg,
@@ -191,40 +210,38 @@ def paired_statistics(
         "t": _NAN,
         "t_p": _NAN,
     }
-    if n < 2:
-        return out
-    out["se"] = out["sd"] / math.sqrt(n)
-    spread = out["sd"] > 0
+
+
+def _bootstrap_mean(
+    x: np.ndarray, mean: float, spread: bool, *, seed: int, resamples: int, confidence: float
+) -> dict[str, float]:
+    """The percentile bootstrap of the mean: the share of resampled means > 0 and the CI."""
+    boot = sps.bootstrap(
+        (x,),
+        np.mean,
+        n_resamples=resamples,
+        confidence_level=confidence,
+        method="percentile",
+        rng=np.random.default_rng(seed),
+    )
+    out = {"bootstrap_share_positive": float((boot.bootstrap_distribution > 0).mean())}
     if spread:
-        out["cohen_dz"] = out["mean"] / out["sd"]
-        t = sps.ttest_1samp(x, 0.0, alternative="greater")
-        out["t"], out["t_p"] = float(t.statistic), float(t.pvalue)
-    if resamples:
-        boot = sps.bootstrap(
-            (x,),
-            np.mean,
-            n_resamples=resamples,
-            confidence_level=confidence,
-            method="percentile",
-            rng=np.random.default_rng(seed),
+        out["ci_low"], out["ci_high"] = (
+            float(boot.confidence_interval.low),
+            float(boot.confidence_interval.high),
         )
-        out["bootstrap_share_positive"] = float((boot.bootstrap_distribution > 0).mean())
-        if spread:
-            out["ci_low"], out["ci_high"] = (
-                float(boot.confidence_interval.low),
-                float(boot.confidence_interval.high),
-            )
-        else:  # every resample has the same mean; SciPy reports NaN for a degenerate distribution
-            out["ci_low"] = out["ci_high"] = out["mean"]
-    if n_pos + n_neg:
-        with warnings.catch_warnings():
-            warnings.simplefilter(
-                "ignore"
-            )  # SciPy warns that exact p-values are unavailable with ties or zeros
-            w = sps.wilcoxon(x, alternative="greater")
-            out["wilcoxon_p_less"] = float(sps.wilcoxon(x, alternative="less").pvalue)
-        out["wilcoxon_stat"], out["wilcoxon_p"] = float(w.statistic), float(w.pvalue)
+    else:  # every resample has the same mean; SciPy reports NaN for a degenerate distribution
+        out["ci_low"] = out["ci_high"] = mean
     return out
+
+
+def _wilcoxon(x: np.ndarray) -> dict[str, float]:
+    """The one-sided Wilcoxon signed-rank tests, greater (its statistic and p) and less."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # SciPy warns that exact p-values are unavailable with ties or zeros
+        w = sps.wilcoxon(x, alternative="greater")
+        p_less = float(sps.wilcoxon(x, alternative="less").pvalue)
+    return {"wilcoxon_stat": float(w.statistic), "wilcoxon_p": float(w.pvalue), "wilcoxon_p_less": p_less}
 
 
 def _p(v: float) -> str:
