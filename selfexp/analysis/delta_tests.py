@@ -74,14 +74,9 @@ def two_sided_interval(mean: float, se: float, confidence: float = 0.99) -> tupl
     return mean - h, mean + h
 
 
-def bootstrap_mean(
-    x: Sequence[float] | np.ndarray, *, confidence: float = 0.99, resamples: int = 10_000, seed: int = 0
-) -> dict:
-    """Percentile bootstrap interval of the mean and the fraction of resampled means above 0."""
-    a = _clean(x)
-    if a.size < 2 or resamples <= 0 or np.all(a == a[0]):
-        return {"low": math.nan, "high": math.nan, "frac_above_0": math.nan, "resamples": int(resamples)}
-    res = sps.bootstrap(
+def percentile_bootstrap(a: np.ndarray, *, confidence: float, resamples: int, seed: int):
+    """SciPy's percentile bootstrap of the mean of `a`, drawn with `numpy.random.default_rng(seed)`."""
+    return sps.bootstrap(
         (a,),
         np.mean,
         n_resamples=resamples,
@@ -90,6 +85,16 @@ def bootstrap_mean(
         rng=np.random.default_rng(seed),
         vectorized=True,
     )
+
+
+def bootstrap_mean(
+    x: Sequence[float] | np.ndarray, *, confidence: float = 0.99, resamples: int = 10_000, seed: int = 0
+) -> dict:
+    """Percentile bootstrap interval of the mean and the fraction of resampled means above 0."""
+    a = _clean(x)
+    if a.size < 2 or resamples <= 0 or np.all(a == a[0]):
+        return {"low": math.nan, "high": math.nan, "frac_above_0": math.nan, "resamples": int(resamples)}
+    res = percentile_bootstrap(a, confidence=confidence, resamples=resamples, seed=seed)
     dist = res.bootstrap_distribution
     return {
         "low": float(res.confidence_interval.low),

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats as sps
 
+from selfexp.analysis.delta_tests import percentile_bootstrap
+
 ArrayLike = Sequence[float] | np.ndarray
 
 
@@ -216,14 +218,7 @@ def _bootstrap_mean(
     x: np.ndarray, mean: float, spread: bool, *, seed: int, resamples: int, confidence: float
 ) -> dict[str, float]:
     """The percentile bootstrap of the mean: the share of resampled means > 0 and the CI."""
-    boot = sps.bootstrap(
-        (x,),
-        np.mean,
-        n_resamples=resamples,
-        confidence_level=confidence,
-        method="percentile",
-        rng=np.random.default_rng(seed),
-    )
+    boot = percentile_bootstrap(x, confidence=confidence, resamples=resamples, seed=seed)
     out = {"bootstrap_share_positive": float((boot.bootstrap_distribution > 0).mean())}
     if spread:
         out["ci_low"], out["ci_high"] = (
