@@ -77,43 +77,22 @@ def transition_rows(
     """The per-transition table at one tau: C_self, C_task and Δ per layer and across layers (pooled units)."""
     rows = []
     for s, t in structure.transitions:
-        src, tgt = structure.checkpoints[s], structure.checkpoints[t]
-        run = structure.runs[src.run]
-        base = {
-            "tau": tau,
-            "run": run.label,
-            "condition": run.condition,
-            "curriculum": run.curriculum,
-            "source": src.ckpt.name,
-            "target": tgt.ckpt.name,
-            "source_cycle": src.ckpt.cycle,
-            "target_cycle": tgt.ckpt.cycle,
-            "source_behavior": src.ckpt.behavior,
-            "target_behavior": tgt.ckpt.behavior,
-            "kind": f"{src.ckpt.behavior}->{tgt.ckpt.behavior}",
-            "included": src.ckpt.cycle >= min_source_cycle,
-        }
+        base = _transition_base(structure, s, t, tau, min_source_cycle)
         pooled = {"self_sum": 0.0, "task_sum": 0.0, "self_n": 0, "task_n": 0, "self_size": 0, "task_size": 0}
         for i, name in zip(structure.layers, structure.layer_names, strict=True):
-            pm = structure.pairs[(s, t, i)]
-            change = percent_change(pm.persistence)
-            owner = t if side == "target" else s
-            lab = labels[(owner, i)]
-            member = self_mask(lab)[pm.cols if side == "target" else pm.rows]
-            c_self, c_task = change[member], change[~member]
+            n_self, n_task, c_self, c_task = _layer_changes(structure, labels, s, t, i, side)
             pooled["self_sum"] += float(c_self.sum())
             pooled["task_sum"] += float(c_task.sum())
             pooled["self_n"] += int(c_self.size)
             pooled["task_n"] += int(c_task.size)
-            n_self = int(self_mask(lab).sum())
             pooled["self_size"] += n_self
-            pooled["task_size"] += int(lab.size - n_self)
+            pooled["task_size"] += n_task
             rows.append(
                 _delta_row(
                     base,
                     name,
                     n_self,
-                    int(lab.size - n_self),
+                    n_task,
                     c_self.size,
                     c_task.size,
                     float(c_self.mean()) if c_self.size else math.nan,
@@ -136,6 +115,40 @@ def transition_rows(
                 )
             )
     return rows
+
+
+def _transition_base(structure: Structure, s: int, t: int, tau: float, min_source_cycle: int) -> dict:
+    """The columns a transition's rows share: its run, its two checkpoints and whether it enters the statistics."""
+    src, tgt = structure.checkpoints[s], structure.checkpoints[t]
+    run = structure.runs[src.run]
+    return {
+        "tau": tau,
+        "run": run.label,
+        "condition": run.condition,
+        "curriculum": run.curriculum,
+        "source": src.ckpt.name,
+        "target": tgt.ckpt.name,
+        "source_cycle": src.ckpt.cycle,
+        "target_cycle": tgt.ckpt.cycle,
+        "source_behavior": src.ckpt.behavior,
+        "target_behavior": tgt.ckpt.behavior,
+        "kind": f"{src.ckpt.behavior}->{tgt.ckpt.behavior}",
+        "included": src.ckpt.cycle >= min_source_cycle,
+    }
+
+
+def _layer_changes(
+    structure: Structure, labels: dict[tuple[int, int], np.ndarray], s: int, t: int, i: int, side: str
+) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """One layer of transition s -> t: the self and task sizes of the `side` checkpoint and the percent change
+    of its matched self and task units."""
+    pm = structure.pairs[(s, t, i)]
+    change = percent_change(pm.persistence)
+    owner = t if side == "target" else s
+    lab = labels[(owner, i)]
+    member = self_mask(lab)[pm.cols if side == "target" else pm.rows]
+    n_self = int(self_mask(lab).sum())
+    return n_self, int(lab.size - n_self), change[member], change[~member]
 
 
 def _delta_row(
