@@ -238,6 +238,28 @@ def write_synthetic_run(path: str | Path, spec: SyntheticSpec | None = None, **o
     plans = _plans(spec, rng)
     head = (rng.standard_normal((2 * spec.act_dim, spec.width)) / np.sqrt(spec.width)).astype(np.float32)
     means = {b: 0.3 * rng.standard_normal(spec.obs_dim) for b in dict.fromkeys(spec.behaviors)}
+    manifest = _start_run(run, spec, net_spec)
+    index = 0
+    prev_behavior = None
+    for cycle in range(spec.cycles):
+        for behavior in spec.behaviors:
+            switch = prev_behavior is None or behavior != prev_behavior or len(set(spec.behaviors)) == 1
+            if index > 0:
+                _drift(spec, plans, switch, rng)
+            prev_behavior = behavior
+            phase = _write_phase(
+                run, spec, net_spec, plans, head, means[behavior], rng, (index, cycle, behavior)
+            )
+            manifest["phases"].append(phase)
+            index += 1
+    manifest["next_phase"] = index
+    manifest["status"] = "finished"
+    rundir.write_manifest(run, manifest)
+    return run
+
+
+def _start_run(run: Path, spec: SyntheticSpec, net_spec: NetworkSpec) -> dict:
+    """Write the run's .hydra/config.yaml and return its new manifest (no phases yet)."""
     robot = {
         "name": spec.robot,
         "obs_dim": spec.obs_dim,
@@ -264,69 +286,64 @@ def write_synthetic_run(path: str | Path, spec: SyntheticSpec | None = None, **o
         "synthetic": True,
     }
     atomic_write_bytes(run / ".hydra" / "config.yaml", yaml.safe_dump(hydra_cfg, sort_keys=False).encode())
+    return manifest
 
-    index = 0
-    prev_behavior = None
-    for cycle in range(spec.cycles):
-        for behavior in spec.behaviors:
-            switch = prev_behavior is None or behavior != prev_behavior or len(set(spec.behaviors)) == 1
-            if index > 0:
-                _drift(spec, plans, switch, rng)
-            prev_behavior = behavior
-            layers = _weights(spec, plans, cycle)
-            perms = [
-                rng.permutation(spec.width) if spec.shuffle_units else np.arange(spec.width) for _ in layers
-            ]
-            inverse = [np.argsort(p) for p in perms]
-            state = _state_dict(spec, layers, head, perms)
-            obs = (rng.standard_normal((spec.states_per_checkpoint, spec.obs_dim)) + means[behavior]).astype(
-                np.float32
-            )
-            net = PolicyNet(net_spec)
-            net.load_state_dict(state)
-            actions = net.act_deterministic(torch.from_numpy(obs)).numpy()
-            status = rundir.FAILED if index in spec.failed_phases else rundir.SUCCESS
-            rel = f"{rundir.PHASES_DIR}/{rundir.attempt_dirname(index, cycle, behavior, 0)}"
-            truth = {
-                f"hidden_{i}": {
-                    "self_units": sorted(int(inverse[i][u]) for u in plan.self_now),
-                    "dead_units": sorted(int(inverse[i][u]) for u in plan.dead),
-                }
-                for i, plan in enumerate(plans)
-            }
-            meta = {
-                "index": index,
-                "cycle": cycle,
-                "behavior": behavior,
-                "attempt": 0,
-                "seed": spec.seed + index,
-                "env_steps": 1000 * (index + 1),
-                "status": status,
-                "synthetic": truth,
-            }
-            reference = {
-                "observations": obs,
-                "joint_pos": np.clip(obs[:, : spec.act_dim] * 0.3, -1.0, 1.0).astype(np.float32),
-                "actions": actions.astype(np.float32),
-                "rewards": rng.standard_normal(spec.states_per_checkpoint).astype(np.float32),
-            }
-            rundir.write_checkpoint(run, rel, actor=state, critic=None, meta=meta, reference=reference)
-            attempt = {"attempt": 0, "status": status, "checkpoint": rel}
-            manifest["phases"].append(
-                {
-                    "index": index,
-                    "cycle": cycle,
-                    "behavior": behavior,
-                    "status": status,
-                    "checkpoint": rel if status == rundir.SUCCESS else None,
-                    "attempts": [attempt],
-                }
-            )
-            index += 1
-    manifest["next_phase"] = index
-    manifest["status"] = "finished"
-    rundir.write_manifest(run, manifest)
-    return run
+
+def _write_phase(
+    run: Path,
+    spec: SyntheticSpec,
+    net_spec: NetworkSpec,
+    plans: list[_LayerPlan],
+    head: np.ndarray,
+    obs_mean: np.ndarray,
+    rng: np.random.Generator,
+    where: tuple[int, int, str],
+) -> dict:
+    """Write phase `where` (index, cycle, behaviour): its one attempt's checkpoint with the planted truth in its
+    meta.json; return the manifest's phase record."""
+    index, cycle, behavior = where
+    layers = _weights(spec, plans, cycle)
+    perms = [rng.permutation(spec.width) if spec.shuffle_units else np.arange(spec.width) for _ in layers]
+    inverse = [np.argsort(p) for p in perms]
+    state = _state_dict(spec, layers, head, perms)
+    obs = (rng.standard_normal((spec.states_per_checkpoint, spec.obs_dim)) + obs_mean).astype(np.float32)
+    net = PolicyNet(net_spec)
+    net.load_state_dict(state)
+    actions = net.act_deterministic(torch.from_numpy(obs)).numpy()
+    status = rundir.FAILED if index in spec.failed_phases else rundir.SUCCESS
+    rel = f"{rundir.PHASES_DIR}/{rundir.attempt_dirname(index, cycle, behavior, 0)}"
+    truth = {
+        f"hidden_{i}": {
+            "self_units": sorted(int(inverse[i][u]) for u in plan.self_now),
+            "dead_units": sorted(int(inverse[i][u]) for u in plan.dead),
+        }
+        for i, plan in enumerate(plans)
+    }
+    meta = {
+        "index": index,
+        "cycle": cycle,
+        "behavior": behavior,
+        "attempt": 0,
+        "seed": spec.seed + index,
+        "env_steps": 1000 * (index + 1),
+        "status": status,
+        "synthetic": truth,
+    }
+    reference = {
+        "observations": obs,
+        "joint_pos": np.clip(obs[:, : spec.act_dim] * 0.3, -1.0, 1.0).astype(np.float32),
+        "actions": actions.astype(np.float32),
+        "rewards": rng.standard_normal(spec.states_per_checkpoint).astype(np.float32),
+    }
+    rundir.write_checkpoint(run, rel, actor=state, critic=None, meta=meta, reference=reference)
+    return {
+        "index": index,
+        "cycle": cycle,
+        "behavior": behavior,
+        "status": status,
+        "checkpoint": rel if status == rundir.SUCCESS else None,
+        "attempts": [{"attempt": 0, "status": status, "checkpoint": rel}],
+    }
 
 
 def write_synthetic_sweep(root: str | Path, specs: Sequence[SyntheticSpec]) -> list[Path]:
