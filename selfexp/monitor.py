@@ -80,7 +80,7 @@ def analyse_pair(run_dir: str | os.PathLike, source: str, target: str, settings:
 
     start = time.perf_counter()
     run = Path(run_dir)
-    manifest = rundir.read_manifest(run)
+    manifest = rundir.read_run(run)
     by_name = {c.name: c for c in rundir.checkpoints(run, status=rundir.CARRIED)}
     pair = [by_name[source], by_name[target]]
     info = RunInfo(

@@ -9,6 +9,7 @@ from pathlib import Path
 import yaml
 
 from selfexp import rundir, runlock
+from selfexp.records import RunManifest
 from selfexp.subnet.errors import AnalysisError
 from selfexp.subnet.runs import RunInfo, condition_of
 
@@ -114,7 +115,7 @@ def load_run(path: Path) -> RunInfo:
     if writer:
         log.warning(f"{path} is still being written ({writer}); analysing what is finished so far")
     try:
-        manifest = rundir.read_manifest(path)
+        manifest = rundir.read_run(path)
         ckpts = rundir.checkpoints(path, status=rundir.CARRIED)
     except (rundir.RunDirError, ValueError, FileNotFoundError, KeyError) as exc:
         raise AnalysisError(f"{path}: unreadable run directory ({exc})") from None
@@ -132,9 +133,9 @@ def load_run(path: Path) -> RunInfo:
     )
 
 
-def hidden_sizes(manifest: dict) -> list[int]:
+def hidden_sizes(manifest: RunManifest) -> list[int]:
     """Width of every hidden layer from the manifest's network spec."""
-    net = manifest.get("network", {})
+    net = manifest.network
     return [int(net.get("width", 0))] * int(net.get("depth", 0))
 
 
@@ -147,7 +148,7 @@ def check_comparable(runs: list[RunInfo]) -> None:
                 f"cannot compare runs of different robots in one analysis: {first.path} ({first.robot}) vs "
                 f"{r.path} ({r.robot}); analyse each robot separately"
             )
-        a, b = first.manifest.get("robot", {}), r.manifest.get("robot", {})
+        a, b = first.manifest.robot, r.manifest.robot
         if a.get("obs_dim") != b.get("obs_dim"):
             raise AnalysisError(
                 f"cannot compare runs with different observations: {first.path} (obs_dim {a.get('obs_dim')}) vs "

@@ -25,6 +25,7 @@ from selfexp import rundir
 from selfexp.analysis.checkpoint_formats import sha256_of
 from selfexp.analysis.discovery import check_comparable
 from selfexp.analysis.imported_policy import ImportedCheckpoint, ImportedPolicy, build_policy
+from selfexp.records import RUN_KIND, SCHEMA_VERSION, RunManifest
 from selfexp.subnet.errors import AnalysisError
 from selfexp.subnet.runs import CONTINUAL, CONTROL, RunInfo, condition_of
 
@@ -276,25 +277,31 @@ def reference_states(cfg, obs_dim: int) -> tuple[np.ndarray | None, dict]:
 def imported_run(
     cfg, spec: RunSpec, pols: Sequence[ImportedPolicy], obs_dim: int, hidden: tuple[int, ...]
 ) -> RunInfo:
-    """One run of imported checkpoints with a manifest like a run directory's (rollouts done here, if asked)."""
+    """One run of imported checkpoints with a typed manifest like a run directory's (rollouts done here, if asked)."""
     robot = str(spec.index.get("robot") or cfg.rollout.env or ROBOT_EXTERNAL)
     unique = list(dict.fromkeys(spec.behaviors))
     curriculum = {"name": str(spec.index.get("curriculum") or curriculum_name(spec.behaviors)),
                   "behaviors": unique, "cycles": spec.cycles[-1] + 1}  # fmt: skip
     if spec.index.get("condition"):
         curriculum["control"] = spec.index["condition"] == CONTROL
-    manifest = {
-        "seed": spec.index.get("seed"),
-        "robot": {"name": robot, "obs_dim": obs_dim},
-        "network": {
+    manifest = RunManifest(
+        schema_version=SCHEMA_VERSION,
+        kind=RUN_KIND,
+        status="finished",
+        seed=spec.index.get("seed"),  # None when the index names no seed (stats.json's run row says null)
+        robot={"name": robot, "obs_dim": obs_dim},
+        network={
             "depth": len(hidden),
             "width": hidden[0],
             "hidden_sizes": list(hidden),
             "activation": pols[0].activation,
-        },  # fmt: skip
-        "curriculum": curriculum,
-        "imported": True,
-    }
+        },
+        curriculum=curriculum,
+        phases=(),  # the checkpoints are the files, in order; there are no phase attempts to record
+        next_phase=len(pols),
+        incoming=None,
+        extra={"imported": True},
+    )
     ckpts = []
     for i, (pol, behavior, cycle) in enumerate(zip(pols, spec.behaviors, spec.cycles, strict=True)):
         obs = None if cfg.states else rollout(pol, cfg.rollout.env, int(cfg.rollout.steps), cfg.rollout.seeds)

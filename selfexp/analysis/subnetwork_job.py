@@ -74,7 +74,7 @@ def run_info_rows(runs: list[RunInfo], structure: Structure) -> list[dict]:
                 "condition": run.condition,
                 "robot": run.robot,
                 "curriculum": run.curriculum,
-                "seed": run.manifest.get("seed"),
+                "seed": run.manifest.seed,
                 "checkpoints": len(run.checkpoints),
                 "transitions": sum(1 for s, _ in structure.transitions if s in ids),
                 "path": str(run.path),

@@ -10,6 +10,7 @@ import torch
 
 from selfexp import rundir
 from selfexp.policy import PolicyNet
+from selfexp.records import RunManifest
 from selfexp.subnet.errors import AnalysisError
 
 
@@ -31,9 +32,9 @@ class LayerState:
         return self.width - self.n_alive
 
 
-def load_policy(ckpt: rundir.Checkpoint, manifest: Mapping) -> PolicyNet:
+def load_policy(ckpt: rundir.Checkpoint, manifest: RunManifest | Mapping) -> PolicyNet:
     """Rebuild a checkpoint's actor, turning any unreadable or mismatched file into one clear error; a checkpoint that
-    carries its own network (selfexp.analysis.importers.ImportedCheckpoint) gives that one."""
+    carries its own network (selfexp.analysis.imported_policy.ImportedCheckpoint) gives that one."""
     try:
         own = getattr(ckpt, "load_policy", None)
         net = own() if own is not None else rundir.load_actor(ckpt.path, manifest)

@@ -1,4 +1,4 @@
-"""A training run as the subnetwork analysis reads it: its manifest, its condition and its accepted checkpoints."""
+"""A training run as the subnetwork analysis reads it: its typed manifest, its condition and its accepted checkpoints."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from selfexp import rundir
+from selfexp.records import RunManifest
 
 # a run's condition: a curriculum of several behaviours, or a single-behaviour control
 CONTINUAL = "continual"
@@ -17,7 +18,7 @@ class RunInfo:
     """One training run as the analysis sees it: where it is, what it trained, its accepted checkpoints."""
 
     path: Path
-    manifest: dict
+    manifest: RunManifest
     train_config: dict
     condition: str
     checkpoints: list[rundir.Checkpoint] = field(default_factory=list)
@@ -33,17 +34,17 @@ class RunInfo:
 
     @property
     def robot(self) -> str:
-        return str(self.manifest.get("robot", {}).get("name"))
+        return str(self.manifest.robot.get("name"))
 
     @property
     def curriculum(self) -> str:
-        return str(self.manifest.get("curriculum", {}).get("name"))
+        return str(self.manifest.curriculum.get("name"))
 
 
-def condition_of(manifest: dict) -> str:
+def condition_of(manifest: RunManifest) -> str:
     """`control` for a single-behaviour curriculum (the manifest's `curriculum.control`), else `continual`."""
-    curriculum = manifest.get("curriculum", {})
+    curriculum = manifest.curriculum
     if isinstance(curriculum.get("control"), bool):
         return CONTROL if curriculum["control"] else CONTINUAL
-    behaviors = curriculum.get("behaviors") or sorted({p.get("behavior") for p in manifest.get("phases", [])})
+    behaviors = curriculum.get("behaviors") or sorted({p.behavior for p in manifest.phases})
     return CONTINUAL if len(set(behaviors)) > 1 else CONTROL

@@ -133,9 +133,9 @@ def _device_for(runs: list[RunInfo], n_layers: int, num_states: int, state_pool:
     manifest0 = runs[0].manifest
     host, traces = structure_bytes(
         num_states,
-        int(manifest0["robot"]["obs_dim"]),
-        int(manifest0["network"]["width"]),
-        int(manifest0["network"]["depth"]),
+        int(manifest0.robot["obs_dim"]),
+        int(manifest0.network["width"]),
+        int(manifest0.network["depth"]),
         n_layers,
     )
     if state_pool == "own" and from_episodes:  # one state set per run on the host
@@ -167,7 +167,7 @@ class _DrawnStates:
 def _draw_states(runs: list[RunInfo], num_states: int, seed: int, dev: torch.device, state_pool: str,
                  pool_runs: Sequence[RunInfo], user_states: np.ndarray | None) -> _DrawnStates:  # fmt: skip
     """T states per run, drawn once per distinct pool with `seed` (user_states: the one pool)."""
-    obs_dim = int(runs[0].manifest["robot"]["obs_dim"])
+    obs_dim = int(runs[0].manifest.robot["obs_dim"])
     if user_states is not None:
         sources, keys = [[] for _ in runs], [("states",)] * len(runs)
         states_np, replaced_here = sample_states(user_states, num_states, seed)
@@ -257,7 +257,7 @@ def compute_structure(
     """
     timer = timer or StageTimer()
     runs = list(runs)
-    layer_idx = resolve_layers(layers, int(runs[0].manifest["network"]["depth"]))
+    layer_idx = resolve_layers(layers, int(runs[0].manifest.network["depth"]))
     dev = _device_for(runs, len(layer_idx), num_states, state_pool, user_states is None, device)
     with timer.stage("states"):
         drawn = _draw_states(runs, num_states, seed, dev, state_pool, pool_runs, user_states)

@@ -40,7 +40,7 @@ def representative_window(
             continue
         ids = [c for c, rec in enumerate(structure.checkpoints) if rec.run == r_i]
         k = min(length, len(ids))
-        first_behavior = (run.manifest.get("curriculum", {}).get("behaviors") or [None])[0]
+        first_behavior = (run.manifest.curriculum.get("behaviors") or [None])[0]
         starts = [
             j for j in range(len(ids) - k + 1) if structure.checkpoints[ids[j]].ckpt.cycle >= min_source_cycle
         ]
