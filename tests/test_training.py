@@ -682,13 +682,15 @@ torch.manual_seed(2)
 out = agent.update(_sac_batch())
 weights = torch.cat([p.detach().flatten() for p in agent.loss.parameters()])
 print(json.dumps({"losses": [float(out[k]) for k in ("loss_qvalue", "loss_actor", "loss_alpha")],
-                  "weights": weights.tolist(), **dynamo_utils.counters["inductor"]}))
+                  "weights": weights.tolist(), **dynamo_utils.counters["inductor"],
+                  **dynamo_utils.counters["aot_autograd"]}))
 """
 
 
 @pytest.mark.slow
 def test_a_second_process_takes_the_compiled_update_from_the_cache(tmp_path):
-    """The SAC loss's inductor compile is paid once per machine: a second process finds both of its graphs
+    """The SAC loss's inductor compile is paid once per machine: a second process finds the loss's joint graph
+    in AOTAutograd's cache (TorchRL's safe tanh, an autograd.Function, in it) and both of its compiled graphs
     (forward and backward) in inductor's FX-graph cache, and its first update steps the weights exactly as the
     first process's did."""
     from selfexp.training.compile import _cxx_compiler
@@ -703,8 +705,45 @@ def test_a_second_process_takes_the_compiled_update_from_the_cache(tmp_path):
         runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
     cold, warm = runs
     assert cold.get("fxgraph_cache_miss", 0) >= 2 and cold.get("fxgraph_cache_bypass", 0) == 0
+    assert cold.get("autograd_cache_saved", 0) == 1 and cold.get("autograd_cache_bypass", 0) == 0
     assert warm.get("fxgraph_cache_hit", 0) >= 2 and warm.get("fxgraph_cache_miss", 0) == 0
+    assert warm.get("autograd_cache_hit", 0) == 1 and warm.get("autograd_cache_miss", 0) == 0
     assert warm["losses"] == cold["losses"] and warm["weights"] == cold["weights"]
+
+
+_TINY_COMPILE = """
+import selfexp, torch
+torch.compile(lambda x: x * 2 + 1, backend="inductor")(torch.ones(3))
+"""
+
+
+@pytest.mark.slow
+def test_compile_caches_are_in_the_project_cache_folder_unless_the_user_names_one(tmp_path):
+    """PyTorch's compile caches (inductor's FX graphs and kernels, AOTAutograd's graphs) are written to
+    ~/.cache/selfexp/torchinductor, not torch's default in /tmp that a reboot empties, and a TORCHINDUCTOR_CACHE_DIR
+    the user set wins."""
+    from selfexp.training.compile import _cxx_compiler
+
+    if _cxx_compiler() is None:
+        pytest.skip("inductor needs a C++ compiler")
+    home, own, tmp = tmp_path / "home", tmp_path / "own-cache", tmp_path / "tmp"
+    project = home / ".cache" / "selfexp" / "torchinductor"
+    tmp.mkdir()
+    for user_dir in (own, None):
+        env = app_env(HOME=str(home), TMPDIR=str(tmp))
+        env.pop("TORCHINDUCTOR_CACHE_DIR", None)
+        if user_dir is not None:
+            env["TORCHINDUCTOR_CACHE_DIR"] = str(user_dir)
+        proc = subprocess.run([sys.executable, "-c", _TINY_COMPILE], cwd=ROOT, env=env, capture_output=True,
+                              text=True, timeout=600)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        if user_dir is not None:
+            assert list((own / "fxgraph").rglob("*")), "the compile was not cached in the user's folder"
+            assert not project.exists(), "the project's folder was used although the user named one"
+    assert list((project / "fxgraph").rglob("*")), "nothing cached in ~/.cache/selfexp/torchinductor"
+    # torch keeps only its precompiled C++ headers in its default folder, whatever the cache folder is
+    assert not list(tmp.glob("torchinductor_*/fxgraph")), "a compile cache in torch's default folder"
+    assert not list(tmp.glob("torchinductor_*/aotautograd")), "a compile cache in torch's default folder"
 
 
 def test_inductor_without_a_cxx_compiler_says_so_and_auto_falls_back(tmp_path):

@@ -72,16 +72,18 @@ def inductor_backend(gm: torch.fx.GraphModule, example_inputs):
     Our decompositions go into inductor's own table (the one `fallback_random` selects) for the compile, not
     through compile_fx's `decompositions=`: a table passed there is part of inductor's FX-graph cache key and
     holds a pybind11 function that cannot be pickled, so the cache was bypassed and every process compiled
-    afresh. The cache keys carry a hash of our decompositions' source (`cache_key_tag`), so an entry of stock
-    inductor is never reused. AOTAutograd's cache stays off, as its key leaves the decompositions out (and it
-    bypasses this loss anyway on torch 2.14.1: TorchRL's safe tanh is an autograd.Function)."""
+    afresh. Both caches' keys carry a hash of our decompositions' source (`cache_key_tag`, which AOTAutograd's key
+    takes in with inductor's), so an entry of stock inductor is never reused. AOTAutograd's cache takes the loss with
+    its autograd.Functions allowed (TorchRL's safe tanh is one; PyTorch keeps that off by default until tested
+    more widely): the Function's forward and backward are traced into the graph the key hashes, so a changed
+    Function misses. A later process then pays only TorchDynamo's trace (docs/performance_notes.md)."""
     from unittest import mock
 
     from torch._inductor import decomposition
     from torch._inductor.compile_fx import compile_fx
 
     with (
-        torch._functorch.config.patch(enable_autograd_cache=False),
+        torch._functorch.config.patch(autograd_cache_allow_custom_autograd_functions=True),
         torch._inductor.config.patch(fallback_random=True),
         torch.compiler.config.patch(cache_key_tag=torch.compiler.config.cache_key_tag + _cache_tag()),
         mock.patch.dict(decomposition.decompositions, _OUR_DECOMPOSITIONS),
