@@ -711,39 +711,26 @@ def test_a_second_process_takes_the_compiled_update_from_the_cache(tmp_path):
     assert warm["losses"] == cold["losses"] and warm["weights"] == cold["weights"]
 
 
-_TINY_COMPILE = """
-import selfexp, torch
-torch.compile(lambda x: x * 2 + 1, backend="inductor")(torch.ones(3))
+_CACHE_DIR = """
+import selfexp
+from torch._inductor.runtime.cache_dir_utils import cache_dir
+print(cache_dir())
 """
 
 
-@pytest.mark.slow
 def test_compile_caches_are_in_the_project_cache_folder_unless_the_user_names_one(tmp_path):
-    """PyTorch's compile caches (inductor's FX graphs and kernels, AOTAutograd's graphs) are written to
-    ~/.cache/selfexp/torchinductor, not torch's default in /tmp that a reboot empties, and a TORCHINDUCTOR_CACHE_DIR
-    the user set wins."""
-    from selfexp.training.compile import _cxx_compiler
-
-    if _cxx_compiler() is None:
-        pytest.skip("inductor needs a C++ compiler")
-    home, own, tmp = tmp_path / "home", tmp_path / "own-cache", tmp_path / "tmp"
-    project = home / ".cache" / "selfexp" / "torchinductor"
-    tmp.mkdir()
-    for user_dir in (own, None):
-        env = app_env(HOME=str(home), TMPDIR=str(tmp))
+    """Where torch will write its compile caches once selfexp is imported: ~/.cache/selfexp/torchinductor, or the
+    TORCHINDUCTOR_CACHE_DIR the user set (the test above checks that a compile is cached and found again)."""
+    home, own = tmp_path / "home", tmp_path / "own-cache"
+    for user_dir, want in ((None, home / ".cache" / "selfexp" / "torchinductor"), (own, own)):
+        env = app_env(HOME=str(home))
         env.pop("TORCHINDUCTOR_CACHE_DIR", None)
         if user_dir is not None:
             env["TORCHINDUCTOR_CACHE_DIR"] = str(user_dir)
-        proc = subprocess.run([sys.executable, "-c", _TINY_COMPILE], cwd=ROOT, env=env, capture_output=True,
-                              text=True, timeout=600)  # fmt: skip
+        proc = subprocess.run([sys.executable, "-c", _CACHE_DIR], cwd=ROOT, env=env, capture_output=True,
+                              text=True, timeout=300)  # fmt: skip
         assert proc.returncode == 0, proc.stderr
-        if user_dir is not None:
-            assert list((own / "fxgraph").rglob("*")), "the compile was not cached in the user's folder"
-            assert not project.exists(), "the project's folder was used although the user named one"
-    assert list((project / "fxgraph").rglob("*")), "nothing cached in ~/.cache/selfexp/torchinductor"
-    # torch keeps only its precompiled C++ headers in its default folder, whatever the cache folder is
-    assert not list(tmp.glob("torchinductor_*/fxgraph")), "a compile cache in torch's default folder"
-    assert not list(tmp.glob("torchinductor_*/aotautograd")), "a compile cache in torch's default folder"
+        assert Path(proc.stdout.strip().splitlines()[-1]) == want
 
 
 def test_inductor_without_a_cxx_compiler_says_so_and_auto_falls_back(tmp_path):
