@@ -34,9 +34,33 @@ def requested() -> bool:
 
 
 def check() -> None:
-    """Raise `KeyboardInterrupt` if a Ctrl-C arrived since `stop_at_safe_points()` was entered."""
+    """Raise `KeyboardInterrupt` if a Ctrl-C arrived since `stop_at_safe_points()` was entered, or if the launcher
+    that `watch_parent` watches is gone (checked here too, so a safe point never depends on the watching thread
+    having run since)."""
+    global _orphaned, _requested
+    if _watcher is not None and os.getppid() != _watcher[0]:
+        if not _orphaned:
+            _say_launcher_gone(_watcher[0])
+        _orphaned = _requested = True
     if _requested:
         raise KeyboardInterrupt
+
+
+def _say_launcher_gone(parent: int) -> None:
+    print(
+        f"selfexp: the launcher (pid {parent}) is gone; stopping this job (rerun the command to resume)",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def _launcher_pid() -> int:
+    """The pid of the process that started this one: multiprocessing's record of it where this is a worker it
+    started (so a launcher that died before this call is noticed too), else the current parent."""
+    import multiprocessing
+
+    parent = multiprocessing.parent_process()
+    return parent.pid if parent is not None and parent.pid else os.getppid()
 
 
 def watch_parent(poll_s: float = 0.5, grace_s: float = ORPHAN_GRACE_S) -> threading.Thread:
@@ -48,7 +72,7 @@ def watch_parent(poll_s: float = 0.5, grace_s: float = ORPHAN_GRACE_S) -> thread
     after `grace_s` ends this process and its own children at once; a finished phase is on disk either way.
     """
     global _watcher
-    parent = os.getppid()
+    parent = _launcher_pid()
     if _watcher is not None and _watcher[0] == parent and _watcher[1].is_alive():
         return _watcher[1]  # a worker that runs a second job of the sweep: one watch is enough
 
@@ -56,12 +80,9 @@ def watch_parent(poll_s: float = 0.5, grace_s: float = ORPHAN_GRACE_S) -> thread
         global _orphaned, _requested
         while os.getppid() == parent:
             time.sleep(poll_s)
-        _orphaned = _requested = True
-        print(
-            f"selfexp: the launcher (pid {parent}) is gone; stopping this job (rerun the command to resume)",
-            file=sys.stderr,
-            flush=True,
-        )
+        if not _orphaned:  # else check() has said it
+            _orphaned = _requested = True
+            _say_launcher_gone(parent)
         time.sleep(grace_s)
         exit_orphan()
 

@@ -86,3 +86,23 @@ def test_an_app_that_exits_once_interrupted_ignores_further_ctrl_c(python_sigint
     with interrupt.stop_at_safe_points(then_exit=True):
         pass
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_safe_point_stops_a_job_whose_launcher_is_gone_without_the_watching_thread(monkeypatch, capsys):
+    """The launcher's pid on record is not this process's parent any more (it died, the job was re-parented): the
+    next safe point stops the job as an orphan even if the watching thread has not run since."""
+    import threading
+
+    idle = threading.Thread(target=lambda: None)  # a watcher that never looks
+    monkeypatch.setattr(interrupt, "_watcher", (os.getppid() + 100_000, idle))
+    monkeypatch.setattr(interrupt, "_orphaned", False)
+    monkeypatch.setattr(interrupt, "_requested", False)
+    with pytest.raises(KeyboardInterrupt):
+        interrupt.check()
+    assert interrupt.orphaned()
+    assert "is gone; stopping this job" in capsys.readouterr().err
+    monkeypatch.setattr(interrupt, "_watcher", (os.getppid(), idle))
+    monkeypatch.setattr(interrupt, "_orphaned", False)
+    monkeypatch.setattr(interrupt, "_requested", False)
+    interrupt.check()  # the launcher is this process's parent: nothing to stop
+    assert not interrupt.orphaned()
