@@ -147,23 +147,29 @@ _PARENT_SIGNALS = (signal.SIGINT, signal.SIGUSR1, signal.SIGUSR2)
 
 
 @contextmanager
-def _signals_ignored():
-    """Ignore the parent's signals while a worker process is started (an ignored signal stays ignored in it)."""
+def _signals_held_from_the_worker():
+    """Start a worker with the parent's signals blocked: it inherits this thread's signal mask, and its initializer
+    ignores them and unblocks them, so a Ctrl-C during its start-up never ends it. This process's handlers stay as
+    they are, so a signal that arrives meanwhile still reaches them (another thread takes it, or this one when
+    the mask is restored). Ignoring the signals here instead lost a Ctrl-C sent while the worker started."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = {sig: signal.signal(sig, signal.SIG_IGN) for sig in _PARENT_SIGNALS}
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, _PARENT_SIGNALS)
     try:
         yield
     finally:
-        for sig, handler in before.items():
-            signal.signal(sig, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
 
 def _worker_init() -> None:
-    """Lower the worker's priority and keep it to one thread, so the training loop keeps its cores."""
+    """Ignore the parent's signals (held since the worker started, and dropped now), lower the worker's priority and
+    keep it to one thread, so the training loop keeps its cores."""
     import torch
 
+    for sig in _PARENT_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _PARENT_SIGNALS)
     try:
         os.nice(WORKER_NICE)
     except OSError:
@@ -218,9 +224,7 @@ class SelfMonitor(RunCallback):
                 if self._pool is None:
                     ctx = multiprocessing.get_context("spawn")  # no forked copy of the learner's threads
                     self._pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init)
-                with (
-                    _signals_ignored()
-                ):  # the worker starts here and inherits them ignored, from its first line
+                with _signals_held_from_the_worker():  # the worker starts here, with them blocked
                     fut = self._pool.submit(analyse_pair, self.run_dir, src.name, tgt.name, self.settings)
                 self._futures[key] = fut
                 fut.add_done_callback(lambda f, key=key, step=step: self._finished(key, step, f))

@@ -191,3 +191,34 @@ def test_ctrl_c_stops_the_worker_with_the_run_and_the_resume_analyses_every_pair
 
 def rundir_phases(run) -> int:
     return len(json.loads((run / "manifest.json").read_text())["phases"])
+
+
+def test_a_signal_while_the_worker_starts_reaches_the_run_and_the_worker_ignores_it():
+    """A Ctrl-C that arrives while the monitor's worker starts is the run's to handle (it was lost when the run
+    ignored the signals for the start); the worker, started meanwhile, ignores the run's signals and holds none."""
+    import multiprocessing
+    import os
+    import signal
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    got = []
+    before = signal.signal(signal.SIGUSR1, lambda sig, frame: got.append(sig))
+    pool = ProcessPoolExecutor(
+        1, mp_context=multiprocessing.get_context("spawn"), initializer=monitor._worker_init
+    )
+    try:
+        with monitor._signals_held_from_the_worker():
+            handler = pool.submit(signal.getsignal, signal.SIGINT)
+            blocked = pool.submit(signal.pthread_sigmask, signal.SIG_BLOCK, [])
+            os.kill(os.getpid(), signal.SIGUSR1)
+        for _ in range(100):
+            if got:
+                break
+            time.sleep(0.01)
+        assert got == [signal.SIGUSR1]
+        assert handler.result(timeout=120) == signal.SIG_IGN
+        assert not set(monitor._PARENT_SIGNALS) & set(blocked.result(timeout=120))
+    finally:
+        pool.shutdown()
+        signal.signal(signal.SIGUSR1, before)
