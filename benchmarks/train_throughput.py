@@ -291,6 +291,11 @@ def main() -> None:
         action="store_true",
         help="only the matmul share of our update (and the GEMM rate it is measured against)",
     )
+    ap.add_argument(
+        "--threads-only",
+        action="store_true",
+        help="only the learner's thread choice: the demo's update at 1 thread and at every core, in turns",
+    )
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = ap.parse_args()
@@ -298,6 +303,9 @@ def main() -> None:
     result: dict = {"cpus": ncpu, "torch": torch.__version__}
     if args.loops_only:
         return loops(args, result)
+    if args.threads_only:
+        result["thread_choice"] = thread_choice(ncpu, args)
+        return write(args.out, result, merge=True)
     if args.fixed_only:
         result["fixed_cost"] = fixed_cost(ncpu, args)
         return write(args.out, result, merge=True)
@@ -388,6 +396,35 @@ def fixed_cost(threads: int, args) -> dict[str, float]:
     }
     print("  " + "  ".join(f"{k} {v:.2f} ms" for k, v in ms.items()))
     return {"threads": threads, "width": 150, "batch": 8, "ms_per_update": ms}
+
+
+def thread_choice(ncpu: int, args, width: int = 150, b: int = 256) -> dict:
+    """Milliseconds per full SAC update at the demo's size (width 150, batch 256) with 1 learner thread and with
+    every core, one agent measured in turns (`--repeats` windows of `--seconds`, median): does a second thread
+    pay at the size the app gives one (selfexp.cores.useful_learner_threads)?"""
+    from selfexp.cores import useful_learner_threads
+
+    agent = selfexp_agent(width, SACConfig(compile=not args.no_compile))
+    data = batch(b)
+    counts = sorted({1, ncpu})
+    for n in counts:  # warm-up, the compile included
+        torch.set_num_threads(n)
+        for _ in range(10):
+            agent.update(data)
+    ms: dict[int, list[float]] = {n: [] for n in counts}
+    for _ in range(args.repeats):
+        for n in counts:
+            torch.set_num_threads(n)
+            k, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < args.seconds:
+                agent.update(data)
+                k += 1
+            ms[n].append(1e3 * (time.perf_counter() - t0) / k)
+    row = {"width": width, "batch": b, "app_threads": useful_learner_threads(b, width),
+           "ms_per_update": {str(n): statistics.median(v) for n, v in ms.items()}}  # fmt: skip
+    print(f"\nlearner threads at width {width}, batch {b} (the app gives {row['app_threads']}):")
+    print("  " + "  ".join(f"{n} thread(s) {v:.2f} ms" for n, v in row["ms_per_update"].items()))
+    return row
 
 
 def write(path: str, result: dict, merge: bool) -> None:
