@@ -5,6 +5,7 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
+from selfexp import interrupt
 from selfexp.config import register_configs
 from selfexp.study import register_resolvers
 from selfexp.sweeps import app_argv
@@ -21,4 +22,6 @@ def main(cfg: DictConfig) -> None:
 
 if __name__ == "__main__":
     sys.argv = app_argv(sys.argv)
+    if {"-m", "--multirun"} & set(sys.argv):
+        interrupt.end_jobs_on_sigterm()  # a sweep's jobs end with it, whichever launcher runs them
     main()

@@ -92,6 +92,25 @@ def watch_parent(poll_s: float = 0.5, grace_s: float = ORPHAN_GRACE_S) -> thread
     return thread
 
 
+def end_jobs_on_sigterm() -> None:
+    """For a sweep's launcher process: a SIGTERM ends the jobs it started (and their own children) with it, as a
+    SIGTERM to the launcher alone ends an in-process job. The jobs' own watch (`watch_parent`) stays for a launcher
+    that is SIGKILLed. A finished phase is on disk either way, and the same command resumes."""
+
+    def on_term(signum, frame) -> None:
+        from selfexp.cores import descendants
+
+        for pid in descendants(os.getpid()):
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except OSError:
+                pass
+        os._exit(128 + signum)
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, on_term)
+
+
 def orphaned() -> bool:
     """Whether `watch_parent` found the launcher gone."""
     return _orphaned
