@@ -98,13 +98,7 @@ def end_jobs_on_sigterm() -> None:
     that is SIGKILLed. A finished phase is on disk either way, and the same command resumes."""
 
     def on_term(signum, frame) -> None:
-        from selfexp.cores import descendants
-
-        for pid in descendants(os.getpid()):
-            try:
-                os.kill(pid, signal.SIGTERM)
-            except OSError:
-                pass
+        _signal_descendants(signal.SIGTERM)
         os._exit(128 + signum)
 
     if threading.current_thread() is threading.main_thread():
@@ -119,15 +113,20 @@ def orphaned() -> bool:
 def exit_orphan(code: int = 130) -> None:
     """End a job whose launcher is gone, and its own children (the monitor's worker, W&B's service), at once:
     nobody is left to collect its result, and the launcher's worker loop would otherwise keep the process."""
+    _signal_descendants(signal.SIGKILL)
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _signal_descendants(sig: int) -> None:
+    """Send `sig` to this process's children, theirs and so on (one already gone is skipped)."""
     from selfexp.cores import descendants
 
     for pid in descendants(os.getpid()):
         try:
-            os.kill(pid, signal.SIGKILL)
+            os.kill(pid, sig)
         except OSError:
             pass
-    sys.stderr.flush()
-    os._exit(code)
 
 
 def _on_sigint(signum, frame) -> None:
