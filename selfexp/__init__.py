@@ -16,6 +16,10 @@ CACHE_DIR = os.path.join(os.path.expanduser("~"), ".cache", "selfexp")
 # torch._dynamo, which reads it once at import for its own cache.
 COMPILE_CACHE_DIR = os.path.join(CACHE_DIR, "torchinductor")
 os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", COMPILE_CACHE_DIR)
+# jax's persistent compilation cache, for the same reason: the MJX backend's jitted physics step is compiled once per
+# machine, not once per process; a JAX_COMPILATION_CACHE_DIR of the user's wins (read when jax is imported)
+JAX_CACHE_DIR = os.path.join(CACHE_DIR, "jax")
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", JAX_CACHE_DIR)
 
 # torch's C++ extension helper warns "No CUDA runtime is found, using CUDA_HOME=..." when inductor loads it on a
 # machine with a CUDA toolkit but no GPU (into the first progress bar): only that message is dropped

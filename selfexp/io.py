@@ -11,11 +11,12 @@ import stat
 from collections.abc import Collection, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
-from safetensors.torch import load_file, save_file
+
+if TYPE_CHECKING:
+    import torch
 
 # what a full disk or an exhausted quota looks like: OSError's errno, or the text of a library's own error type
 # (safetensors raises SafetensorError "... I/O error: No space left on device (os error 28)", not OSError)
@@ -233,11 +234,17 @@ def save_tensors(path: str | os.PathLike, tensors: Mapping[str, torch.Tensor]) -
     """Save a flat dict of tensors as safetensors, atomically."""
     need = sum(t.numel() * t.element_size() for t in tensors.values())
     with atomic_path(path, need=need) as tmp:
+        from safetensors.torch import (
+            save_file,
+        )  # PyTorch loads with the first checkpoint, not with selfexp.io
+
         save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp))
 
 
 def load_tensors(path: str | os.PathLike) -> dict[str, torch.Tensor]:
     """Load a safetensors file (no pickle), with a clear error for a missing or corrupt file."""
+    from safetensors.torch import load_file
+
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: checkpoint file not found")

@@ -10,11 +10,14 @@ cones differ by ~0.04 a step (up to 1), since MJX picks other tangent frames for
 from __future__ import annotations
 
 import importlib.util
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+import selfexp
 from selfexp.envs import make_env
 from selfexp.envs.env_config import EnvConfig
 
@@ -173,6 +176,9 @@ def test_smoke_training_with_the_mjx_backend(tmp_path):
     assert "selfexp: finished" in proc.stdout and "libtpu" not in proc.stdout + proc.stderr
     assert rundir.read_train_config(run_dir)["robot"]["backend"] == "mjx"
     assert len(rundir.checkpoints(run_dir)) == 6
+    # the jitted physics is in the machine's jax cache, so the next process on this machine skips XLA's compile
+    cache = Path(os.environ.get("JAX_COMPILATION_CACHE_DIR", selfexp.JAX_CACHE_DIR))
+    assert cache.is_dir() and any(cache.iterdir())
 
 
 @needs_mjx

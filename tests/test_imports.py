@@ -28,6 +28,23 @@ def test_training_and_the_monitor_do_not_load_the_analysis_app_or_matplotlib(cod
     assert json.loads(proc.stdout.strip().splitlines()[-1]) == []
 
 
+# what the three apps load before they check their config: a refused command answers before the heavy libraries
+# load (PyTorch alone takes seconds to import)
+CONFIG_SIDE = """
+import json, sys
+import selfexp.config, selfexp.training.app, selfexp.study, selfexp.sweeps, selfexp.interrupt
+import selfexp.analysis.cli, selfexp.analysis.study, selfexp.analysis.callbacks, selfexp.hardware.app
+print(json.dumps(sorted(m for m in ("torch", "tensordict", "torchrl", "scipy", "matplotlib") if m in sys.modules)))
+"""
+
+
+def test_the_apps_check_their_config_before_pytorch_scipy_or_matplotlib_load():
+    proc = subprocess.run(
+        [sys.executable, "-c", CONFIG_SIDE], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == []
+
+
 def module_graph(package: Path) -> dict[str, set[str]]:
     """Each module of `package` (a folder) -> the modules of the package it imports, at any depth of its code."""
     files = {}

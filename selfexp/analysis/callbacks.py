@@ -7,8 +7,6 @@ from typing import Any
 
 from hydra.experimental.callback import Callback
 
-from selfexp.analysis.sweep import write_tau_sweep
-
 
 def _require_writable(folder: str) -> None:
     # Hydra makes the job's folder itself and reports a failure with a traceback; this says it in one line
@@ -38,6 +36,9 @@ class TauSweepCallback(Callback):
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         """Hydra hook: summarise every finished job of the sweep (needs two or more tau values)."""
+        # here, not at the top: Hydra loads the callbacks before the job, which refuses a bad config before the
+        # figures' libraries load
+        from selfexp.analysis.sweep import write_tau_sweep
         from selfexp.io import DiskFull
 
         try:

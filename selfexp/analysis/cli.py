@@ -13,11 +13,8 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from selfexp import interrupt
-from selfexp.analysis.app import REPORT_FILE, run_analysis
-from selfexp.analysis.config import AnalysisConfig
+from selfexp.analysis.config import AnalysisConfig, validate
 from selfexp.analysis.study import apply_study, load_variants
-from selfexp.io import DiskFull, existing_entries, remove_new_entries
-from selfexp.rundir import RunDirError
 from selfexp.subnet.errors import AnalysisError
 
 log = logging.getLogger("selfexp.analysis")
@@ -62,9 +59,19 @@ def run_job(cfg: DictConfig, output_dir: str, conf_dir: str, overrides: list[str
     """Analyse into `output_dir`, log the summary and the report's path; exit with one line or 130 on Ctrl-C."""
     out = Path(output_dir)
     runs_root = Path(str(cfg.get("runs_root", "runs")))
-    before = existing_entries(out)
     try:
         acfg = apply_study(to_analysis_config(cfg), conf_dir, overridden_keys(overrides))
+        validate(acfg)
+    except AnalysisError as exc:
+        # a bad config is refused before PyTorch, SciPy and matplotlib load, so the error comes in a second or two
+        remove_unwritten_output(out, runs_root, f"{job_name}.log")
+        raise SystemExit(f"analysis: {exc}") from None
+    from selfexp.analysis.app import REPORT_FILE, run_analysis
+    from selfexp.io import DiskFull, existing_entries, remove_new_entries
+    from selfexp.rundir import RunDirError
+
+    before = existing_entries(out)
+    try:
         # the first Ctrl-C stops at the next checkpoint, the second at once (selfexp.interrupt)
         with interrupt.stop_at_safe_points(then_exit=True):
             result = run_analysis(acfg, out, load_variants(conf_dir) if acfg.robustness else None)

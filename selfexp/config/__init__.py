@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from selfexp import dashboard
+from selfexp.architecture import NetworkConfig
+from selfexp.config.behavior import BEHAVIORS, BehaviorConfig
 from selfexp.config.checks import check_device, require_choice, require_not_nan, require_range
 from selfexp.config.keys import refuse_unknown_keys
 from selfexp.config.learner import CARRY_MODES, COMPILE_BACKENDS, SACConfig
@@ -22,8 +24,6 @@ from selfexp.config.profiles import ProfileConfig
 from selfexp.config.robot import CurriculumConfig, RobotConfig
 from selfexp.config.transfer import TRANSFER_FAMILIES, InterventionConfig, MonitorConfig, TransferConfig
 from selfexp.dashboard import LoggerConfig
-from selfexp.envs.rewards import BEHAVIORS, BehaviorConfig
-from selfexp.policy import NetworkConfig
 from selfexp.seeds import SEED_LIMIT, SEEDING
 from selfexp.study import StudyConfig
 

@@ -10,7 +10,6 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from selfexp.config import TrainConfig, refuse_unknown_keys
-from selfexp.io import DiskFull, is_disk_full
 
 log = logging.getLogger("selfexp.train")
 
@@ -29,7 +28,15 @@ def to_train_config(cfg: DictConfig) -> TrainConfig:
 
 def train(cfg: DictConfig) -> dict:
     """Run the training job in Hydra's output directory (the run directory)."""
+    run_dir, group = _placement()
+    try:
+        # a bad config is refused before PyTorch and the training code load, so the error comes in a second or two
+        tc = to_train_config(cfg)
+    except SystemExit:
+        discard(run_dir)
+        raise
     from selfexp import interrupt
+    from selfexp.io import is_disk_full
     from selfexp.memory import SizeTooBig
     from selfexp.rundir import RunDirError
     from selfexp.training.compile import CompilerMissing
@@ -39,9 +46,7 @@ def train(cfg: DictConfig) -> dict:
     from selfexp.training.transfer_plan import TransferSourceError
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
-    run_dir, group = _placement()
     try:
-        tc = to_train_config(cfg)
         # the first Ctrl-C stops at the end of the current collector batch, the second at once; once stopped,
         # the app only exits, and ignores further Ctrl-C
         with interrupt.stop_at_safe_points(then_exit=True):
@@ -106,6 +111,8 @@ _USER_FIXABLE_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, er
 
 def _disk_full_exit(exc: BaseException, run_dir: Path) -> SystemExit:
     """The one line for a full disk at any of the run's writers (selfexp.io.DiskFull names the file)."""
+    from selfexp.io import DiskFull
+
     if not isinstance(exc, DiskFull):
         exc = DiskFull(getattr(exc, "filename", None) or run_dir)
     # the manifest and every checkpoint are only ever replaced whole, so the run resumes from its last phase
