@@ -249,11 +249,11 @@ def test_disk_full_during_a_checkpoint_write_is_one_line_and_the_run_resumes(tmp
     # the first checkpoint write finds the disk full: safetensors raises its own error type, not OSError (the
     # same for every writer on a real full disk: tests/test_faults_disk.py, where a tmpfs can be mounted)
     script = (
-        "import runpy, sys, selfexp.io as io\n"
+        "import runpy, sys, safetensors.torch\n"
         "from safetensors import SafetensorError\n"
         "def full(*a, **k):\n"
         "    raise SafetensorError('Error while serializing: I/O error: No space left on device (os error 28)')\n"
-        "io.save_file = full\n"
+        "safetensors.torch.save_file = full\n"
         f"sys.argv = [{str(ROOT / 'launch/train.py')!r}, *sys.argv[1:]]\n"
         "runpy.run_path(sys.argv[0], run_name='__main__')\n"
     )
