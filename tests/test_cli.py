@@ -88,17 +88,22 @@ def test_analysis_and_replay_take_overrides_on_both_sides_of_multirun(smoke_run,
 
 @pytest.mark.slow
 def test_demo_study_launches_every_job_into_the_study_layout(tmp_path):
-    """`python launch/train.py -m +experiment=quadruped_demo_study` (two jobs side by side with local_cores), then
-    the analysis of the study."""
+    """`python launch/train.py -m +experiment=quadruped_demo_study` (two jobs side by side with local_cores, each
+    with its live monitor), then the analysis of the study."""
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
-    run_app("launch/train.py", "-m", "+experiment=quadruped_demo_study", "hydra/launcher=local_cores", *SMOKE,
-            cwd=tmp_path)  # fmt: skip
+    out = run_app("launch/train.py", "-m", "+experiment=quadruped_demo_study", "hydra/launcher=local_cores", *SMOKE,
+                  "monitor.self=true", cwd=tmp_path)  # fmt: skip
+    # the monitor's worker starts inside a joblib (loky) worker: it once died there at its start, every pair
+    assert "not analysed" not in out.stdout + out.stderr
     study = tmp_path / "runs" / "studies" / "quadruped_demo_study"
     manifests = {p.parent.relative_to(study).as_posix(): json.loads(p.read_text())
                  for p in study.glob("*/*/manifest.json")}  # fmt: skip
     assert sorted(manifests) == ["walk_only/seed_0", "walk_wiggle_bob/seed_0"]
     for where, m in manifests.items():
         assert m["status"] == "finished" and f"{m['curriculum']['name']}/seed_{m['seed']}" == where
+        # one monitored transition per pair of neighbouring checkpoints (3 phases: 2 pairs)
+        monitored = (study / where / "monitor.jsonl").read_text().splitlines()
+        assert len(monitored) == len(m["phases"]) - 1 == 2
     assert manifests["walk_only/seed_0"]["curriculum"]["control"] is True
     assert manifests["walk_wiggle_bob/seed_0"]["curriculum"]["control"] is False
     # ... and `python analysis/run.py +experiment=quadruped_demo_study` finds both and compares them

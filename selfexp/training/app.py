@@ -103,9 +103,16 @@ def _placement() -> tuple[Path, str | None]:
         # a launcher's worker process (hydra/launcher=local_cores: joblib's loky): the job ends with its
         # launcher and never trains on as an orphan
         interrupt.watch_parent()
+        # loky makes "loky" its worker's default start method, and a process this job spawns (the monitor's
+        # worker, Meta-World's env workers) takes the default over in its own start-up, finds no such method
+        # there and dies at once ("terminated abruptly"): the job's own processes start with spawn
+        if multiprocessing.get_start_method(allow_none=True) not in (None, *_STDLIB_START_METHODS):
+            multiprocessing.set_start_method("spawn", force=True)
     return Path(hc.runtime.output_dir), Path(hc.sweep.dir).name
 
 
+# the start methods a freshly spawned Python knows (a launcher's own, like loky's, it does not)
+_STDLIB_START_METHODS = ("fork", "spawn", "forkserver")
 _USER_FIXABLE_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT)
 
 
