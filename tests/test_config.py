@@ -9,7 +9,7 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
-from selfexp.config import TrainConfig, register_configs
+from selfexp.config import CurriculumConfig, TrainConfig, register_configs
 from selfexp.study import register_resolvers
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -48,6 +48,15 @@ def test_defaults_are_the_demo_on_the_quadruped():
     assert tc.robot.name == "quadruped" and tc.curriculum.behaviors == ["walk", "wiggle", "bob"]
     assert tc.profile.name == "demo" and tc.network.width == 150 and tc.sac.carry == "actor"
     assert tc.behaviors["wiggle"].weights["yaw_rate"] == 2.0
+
+
+def test_train_config_built_in_python_takes_the_conf_behaviours_its_curriculum_names():
+    """`TrainConfig()` (the Python API) is a quadruped run of walk_wiggle_bob with the same behaviours as the app's
+    default composition; a behaviour that is neither configured nor built in is still refused."""
+    tc = TrainConfig()
+    assert tc.behaviors == {k: v for k, v in _compose().behaviors.items() if k in ("walk", "wiggle", "bob")}
+    with pytest.raises(ValueError, match=r"uses behaviour\(s\) \['hop'\] that have no config"):
+        TrainConfig(curriculum=CurriculumConfig(name="walk_hop", behaviors=["walk", "hop"]))
 
 
 def test_paper_profile_holds_the_paper_settings():

@@ -11,6 +11,7 @@ checks in `checks` and the unknown-key refusal in `keys`. Every name is importab
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 from selfexp import dashboard
@@ -88,6 +89,11 @@ class TrainConfig:
             raise ValueError(f"seed={self.seed}: must be >= 0 and < 2**32")
         require_choice("seeding", self.seeding, SEEDING)
         check_device("device", self.device)
+        # a built-in behaviour the curriculum names and the config leaves out takes its conf/behavior/ file, so
+        # TrainConfig() in Python is the app's default quadruped run
+        for name in self.curriculum.behaviors:
+            if name not in self.behaviors and name in BEHAVIORS:
+                self.behaviors[name] = dataclasses.replace(BEHAVIORS[name])
         # BehaviorConfig checks its terms; its numbers are checked here, with the key the user typed
         for key, b in self.behaviors.items():
             require_range(f"behaviors.{key}.streak_eps", b.streak_eps, low=0)
