@@ -27,8 +27,9 @@ import numpy as np
 import torch
 from mujoco import rollout
 
+from selfexp.config.behavior import METAWORLD_TASKS
 from selfexp.envs import awake, make_env
-from selfexp.robots import METAWORLD_TASKS, robot_model
+from selfexp.robots import robot_model
 
 METAWORLD_BEHAVIOR = {task: name for name, task in METAWORLD_TASKS.items()}
 

@@ -179,16 +179,6 @@ def robot_model(robot: str, cone: str | None = None) -> RobotModel:
     return compile_model(robot, cone=cone)
 
 
-# the Meta-World v3 tasks selfexp trains the arm on (Continual World's task sets draw from these), by behaviour name
-METAWORLD_TASKS = {
-    "hammer": "hammer-v3",
-    "faucet_close": "faucet-close-v3",
-    "peg_unplug_side": "peg-unplug-side-v3",
-    "push_wall": "push-wall-v3",
-    "window_close": "window-close-v3",
-    "handle_press_side": "handle-press-side-v3",
-    "stick_pull": "stick-pull-v3",
-}
 # Meta-World v3's Sawyer: the seven arm joints (what reference episodes record as joint angles); the gripper
 # fingers r_close/l_close are driven by the 4th action, the hand by a mocap body (3 actions)
 SAWYER_ARM_JOINTS = tuple(f"right_j{i}" for i in range(7))

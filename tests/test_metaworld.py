@@ -11,11 +11,12 @@ from torch import nn
 from torchrl.envs.utils import check_env_specs
 
 from selfexp import rundir
+from selfexp.config.behavior import METAWORLD_TASKS
 from selfexp.envs import make_env
 from selfexp.envs.metaworld import MetaWorldEnv, task_benchmark, task_world
 from selfexp.io import save_tensors
 from selfexp.policy import NetworkSpec, PolicyNet, QNet
-from selfexp.robots import METAWORLD_TASKS, SAWYER_ARM_JOINTS
+from selfexp.robots import SAWYER_ARM_JOINTS
 from selfexp.seeds import world_seed
 from tests.conftest import run_app
 

@@ -9,10 +9,10 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
+from selfexp.config.behavior import METAWORLD_TASKS
 from selfexp.envs import BatchedMetaWorldEnv, MetaWorldEnv, make_env
 from selfexp.envs.metaworld import INFO_TERMS, task_benchmark, task_world
 from selfexp.envs.metaworld_tasks import TASKS
-from selfexp.robots import METAWORLD_TASKS
 from selfexp.seeds import world_seed
 
 STEPS = 230  # past the 200-step episode's end: the replay crosses a reset

@@ -11,8 +11,6 @@ from pathlib import Path
 
 import yaml
 
-from selfexp.robots import METAWORLD_TASKS
-
 # the reward terms a behaviour can weight, each a function of that name in selfexp.envs.rewards
 TERM_NAMES = (
     "progress",
@@ -115,6 +113,21 @@ def _load_behavior(name: str) -> BehaviorConfig:
 
 
 BEHAVIORS: dict[str, BehaviorConfig] = {name: _load_behavior(name) for name in BUILTIN}
+
+
+def _metaworld_behaviors() -> dict[str, str]:
+    """Behaviour name -> Meta-World v3 task id, of every conf/behavior/ file that names a metaworld_task."""
+    out = {}
+    for path in sorted(BEHAVIOR_CONF.glob("*.yaml")):
+        data = yaml.safe_load(path.read_text()) or {}
+        if data.get("metaworld_task"):
+            out[data.get("name", path.stem)] = data["metaworld_task"]
+    return out
+
+
+# the Meta-World v3 tasks selfexp trains the arm on (Continual World's task sets draw from these), by behaviour
+# name: conf/behavior/<name>.yaml is where each lives (selfexp.envs.metaworld_tasks holds each one's batched code)
+METAWORLD_TASKS: dict[str, str] = _metaworld_behaviors()
 
 
 def behavior(name: str) -> BehaviorConfig:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from selfexp.config.behavior import METAWORLD_TASKS
 from selfexp.envs.batched import BatchedMujocoEnv
 from selfexp.envs.contract import RobotEnv
 from selfexp.envs.env_config import BEHAVIOR_KEYS, ENV_KEYS, EnvConfig
@@ -18,7 +19,6 @@ from selfexp.envs.metaworld import MetaWorldEnv
 from selfexp.envs.mjx_backend import MjxBatchedEnv
 from selfexp.envs.rewards import BEHAVIORS, TERMS, BehaviorConfig, behavior
 from selfexp.robot_kinds import check_backend, robot_kind
-from selfexp.robots import METAWORLD_TASKS
 
 __all__ = [
     "BEHAVIORS",

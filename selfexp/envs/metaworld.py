@@ -16,9 +16,10 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
+from selfexp.config.behavior import METAWORLD_TASKS
 from selfexp.envs import contract
 from selfexp.robot_kinds import ARM
-from selfexp.robots import METAWORLD_TASKS, SawyerArm
+from selfexp.robots import SawyerArm
 from selfexp.seeds import world_seed
 
 # what Meta-World's own step allows before it refuses to go on without a reset (SawyerXYZEnv.max_path_length)
