@@ -53,8 +53,9 @@ def allowed_cores() -> int:
 
 
 # a learner thread beyond the first pays only for updates with enough matrix work in each layer: batch x width²
-# multiply-adds of one layer's product (docs/benchmarks.md, "Sharing the machine": at width 150 and batch 256,
-# 5.8M, a second thread made the update no faster; at width 256 and batch 256, 16.8M, it made it 25 % faster)
+# multiply-adds of one layer's product. Below this (the demo: batch 256 x 150², 5.8M) a second thread gains little
+# for a job alone and costs a lot beside another, and one thread keeps a run's float sums, so its returns, the same
+# whatever else the machine runs (docs/benchmarks.md, "The learner's threads at the demo's update size")
 MACS_PER_LEARNER_THREAD = 2**23
 # how often a running phase looks again at what other processes use (seconds), and how many looks in a row must
 # agree before the thread count changes (so a pause of a few seconds in another job changes nothing)
