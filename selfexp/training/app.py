@@ -106,13 +106,12 @@ def _placement() -> tuple[Path, str | None]:
         # loky makes "loky" its worker's default start method, and a process this job spawns (the monitor's
         # worker, Meta-World's env workers) takes the default over in its own start-up, finds no such method
         # there and dies at once ("terminated abruptly"): the job's own processes start with spawn
-        if multiprocessing.get_start_method(allow_none=True) not in (None, *_STDLIB_START_METHODS):
+        method = multiprocessing.get_start_method(allow_none=True)
+        if method is not None and method not in multiprocessing.get_all_start_methods():
             multiprocessing.set_start_method("spawn", force=True)
     return Path(hc.runtime.output_dir), Path(hc.sweep.dir).name
 
 
-# the start methods a freshly spawned Python knows (a launcher's own, like loky's, it does not)
-_STDLIB_START_METHODS = ("fork", "spawn", "forkserver")
 _USER_FIXABLE_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT)
 
 
