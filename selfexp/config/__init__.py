@@ -11,7 +11,7 @@ checks in `checks` and the unknown-key refusal in `keys`. Every name is importab
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 from dataclasses import dataclass, field
 
 from selfexp import dashboard
@@ -93,7 +93,7 @@ class TrainConfig:
         # TrainConfig() in Python is the app's default quadruped run
         for name in self.curriculum.behaviors:
             if name not in self.behaviors and name in BEHAVIORS:
-                self.behaviors[name] = dataclasses.replace(BEHAVIORS[name])
+                self.behaviors[name] = copy.deepcopy(BEHAVIORS[name])  # its weights are its own
         # BehaviorConfig checks its terms; its numbers are checked here, with the key the user typed
         for key, b in self.behaviors.items():
             require_range(f"behaviors.{key}.streak_eps", b.streak_eps, low=0)
